@@ -1,0 +1,1 @@
+//! 3-D Delaunay tetrahedralization (placeholder until the implementation lands).

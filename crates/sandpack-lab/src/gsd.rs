@@ -1,0 +1,1 @@
+//! Grain-size distributions (pending).

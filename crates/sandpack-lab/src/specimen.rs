@@ -1,0 +1,1 @@
+//! Specimen generation (pending).
