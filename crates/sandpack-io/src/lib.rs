@@ -1,1 +1,28 @@
-//! placeholder
+//! File formats for sandpack: the only library crate that touches the file system
+//! (design.md, "sandpack-io").
+//!
+//! - [`pack`]: sphere-pack files from any program (`x y z r`, CSV, `.gz`) and writers that
+//!   round-trip exactly.
+//! - [`atomic`]: write-to-temp, fsync, rename; checkpoints with a checksummed header.
+//! - [`units`]: quantities with units (`"50 psi"`) parsed to SI at the edge, with serde types
+//!   for experiment files.
+//! - [`vtk`]: ParaView XML PolyData (`.vtp`) for spheres, pore networks and crack disks.
+//! - [`plot`]: paper-ready figures written as both SVG and PNG.
+//! - [`table`]: CSV and JSON result tables.
+//!
+//! Every writer is atomic: a reader never sees a half-written file, and a failed write leaves
+//! the previous file untouched.
+
+pub mod atomic;
+pub mod pack;
+// pub mod plot;
+pub mod table;
+pub mod units;
+pub mod vtk;
+
+pub use atomic::{
+    AtomicError, CheckpointError, atomic_write, atomic_write_with, read_checkpoint,
+    write_checkpoint,
+};
+pub use pack::{PackFileError, parse_pack, read_pack, write_pack, write_pack_csv, write_pack_xyzr};
+pub use units::{Dimension, Quantity, UnitError, parse_quantity, parse_quantity_or};
