@@ -24,13 +24,11 @@
 //! `angular`'s unranged `fix xsp`]. The counter does not restart at a new stage unless
 //! `reset_cycle` is called.
 
-use glam::DVec3;
-
-type ParticleId = u64;
+use crate::{Controller, DVec3, FLAG_FIXED_SPIN, ParticleId, World};
 use serde::{Deserialize, Serialize};
 
-/// Value of the engine's FLAG_FIXED_SPIN bit this controller sets and clears.
-const FIXED_SPIN: u8 = 1;
+/// The engine's flag bit this controller sets and clears.
+const FIXED_SPIN: u8 = FLAG_FIXED_SPIN;
 
 /// How spins are curbed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -249,5 +247,12 @@ impl SpinCurb {
                 self.apply(action, spin, torque, flags, slot);
             }
         }
+    }
+}
+
+impl Controller for SpinCurb {
+    fn after_forces(&mut self, world: &mut World) {
+        let p = &mut world.particles;
+        self.apply_to_arrays(&p.id, &mut p.spin, &mut p.torque, &mut p.flags);
     }
 }
