@@ -322,3 +322,328 @@ fn invalid_parameters_are_rejected() {
     p.shear_strength = f64::INFINITY;
     assert!(p.validate().is_ok());
 }
+
+// ---------------------------------------------------------------------------------------
+// Bonds inside the engine (World): the same closed forms, now through the engine's contact
+// loop (relative velocity at the contact point, lever arms, crack records).
+//
+// - pull tests: sphere A held, sphere B moved at a prescribed velocity along the line of
+//   centres (tension) or across it (shear). The bond force on A grows by k̄A·vΔt per step;
+//   the load at the last intact step is compared with σ_c·A (τ_c·A) at 0.5 %, with about
+//   2000 increments to failure (resolution 0.05 %). Run with the linear and the full
+//   Hertz–Mindlin contact law: the bond does not depend on either;
+// - small axial / lateral displacements: |F| = k̄ⁿAΔ, k̄ˢAΔ with Δ the imposed displacement
+//   (1e-6; the lateral case tilts the normal by Δ/d ~ 1e-5 rad, a 1e-10 effect);
+// - bending: B turned about the contact point (so the contact points do not slide) by θ:
+//   the torque on A is k̄ⁿIθ (1e-6).
+
+use sandpack_dem::{
+    ContactLaw, Controller, Elasticity, FLAG_FIXED_SPIN, FLAG_FIXED_VEL, Material, SimParams,
+    TimeStep, ViscousDamping, World,
+};
+
+const RW: f64 = 1e-3;
+const KN_BOND: f64 = 1e10;
+
+fn world_with(law: ContactLaw, dt: f64, local_damping: f64) -> (World, u16) {
+    let params = SimParams {
+        law,
+        viscous: ViscousDamping::None,
+        local_damping,
+        gravity: DVec3::ZERO,
+        time_step: TimeStep::Fixed {
+            dt,
+            allow_unstable: true,
+        },
+        skin: 0.0,
+        density_scaling: 1.0,
+        threads: Some(1),
+        reorder: false,
+    };
+    let elasticity = match law {
+        ContactLaw::Linear => Elasticity::Linear { kn: 1e6, ks: 1e6 },
+        _ => Elasticity::Hertz {
+            shear_modulus: 1e9,
+            poisson: 0.2,
+        },
+    };
+    let mut w = World::new(params).expect("valid params");
+    let m = w
+        .add_material(Material {
+            density: 2650.0,
+            elasticity,
+            friction: 0.5,
+        })
+        .expect("valid material");
+    (w, m)
+}
+
+fn bond_params(tensile: f64, shear: f64) -> BondParams {
+    BondParams {
+        kn: KN_BOND,
+        ks: 0.5 * KN_BOND,
+        radius_multiplier: 1.0,
+        tensile_strength: tensile,
+        shear_strength: shear,
+    }
+}
+
+/// Two touching spheres along `n`, bonded; A held still, B moved at `vel_b` with its spin
+/// fixed at `spin_b`. Returns the world and the slots of A and B.
+fn bonded_pair(law: ContactLaw, p: BondParams, n: DVec3, vel_b: DVec3, spin_b: DVec3) -> (World, usize, usize) {
+    let (mut w, m) = world_with(law, 1e-7, 0.0);
+    let a = w.add_particle(DVec3::ZERO, RW, m).unwrap();
+    let b = w.add_particle(2.0 * RW * n, RW, m).unwrap();
+    assert_eq!(w.install_bonds(p, 1e-9), 1);
+    let (ia, ib) = (w.index_of(a).unwrap(), w.index_of(b).unwrap());
+    w.particles.flags[ia] = FLAG_FIXED_VEL | FLAG_FIXED_SPIN;
+    w.particles.flags[ib] = FLAG_FIXED_VEL | FLAG_FIXED_SPIN;
+    w.particles.vel[ib] = vel_b;
+    w.particles.spin[ib] = spin_b;
+    (w, ia, ib)
+}
+
+/// Step until the first crack; returns the force on A at the last intact step and the steps.
+fn pull_to_failure(w: &mut World, ia: usize) -> (DVec3, usize) {
+    let mut last = DVec3::ZERO;
+    for step in 1..=20_000 {
+        w.step(&mut []).unwrap();
+        if !w.cracks.is_empty() {
+            return (last, step);
+        }
+        last = w.particles.force[ia];
+    }
+    panic!("bond never broke");
+}
+
+#[test]
+fn engine_tension_break_at_tensile_strength_for_both_laws() {
+    let n = DVec3::new(1.0, 2.0, 2.0) / 3.0;
+    let sigma_t = 0.1 * PSI;
+    let a = PI * RW * RW;
+    for law in [ContactLaw::Linear, ContactLaw::HertzMindlin] {
+        // 2000 increments of k̄ⁿA·vΔt to σ_t·A.
+        let v = sigma_t / KN_BOND / (2000.0 * 1e-7);
+        let (mut w, ia, _) = bonded_pair(law, bond_params(sigma_t, f64::INFINITY), n, v * n, DVec3::ZERO);
+        let (f, steps) = pull_to_failure(&mut w, ia);
+        assert!((1990..=2010).contains(&steps), "{law:?}: {steps} steps");
+        // Tension pulls A towards B.
+        assert!(close(f.dot(n), sigma_t * a, 5e-3), "{law:?}: {} vs {}", f.dot(n), sigma_t * a);
+        assert!((f - f.dot(n) * n).length() < 1e-9 * f.length());
+        assert_eq!(w.cracks.len(), 1);
+        let c = &w.cracks[0];
+        assert_eq!(c.mode, CrackMode::Tensile);
+        assert!(close(c.normal_stress, sigma_t, 5e-3));
+        let cn = DVec3::from_array(c.normal);
+        assert!((cn - n).length() < 1e-12);
+        assert_eq!(w.bond_counts(), (0, 1, 0));
+        // Broken: no force from now on.
+        w.step(&mut []).unwrap();
+        assert_eq!(w.particles.force[ia], DVec3::ZERO);
+    }
+}
+
+#[test]
+fn engine_shear_break_at_shear_strength() {
+    let n = DVec3::X;
+    let tau = 0.04 * PSI;
+    let a = PI * RW * RW;
+    for law in [ContactLaw::Linear, ContactLaw::HertzMindlin] {
+        let v = tau / (0.5 * KN_BOND) / (2000.0 * 1e-7);
+        let (mut w, ia, _) = bonded_pair(law, bond_params(f64::INFINITY, tau), n, v * DVec3::Y, DVec3::ZERO);
+        let (f, _) = pull_to_failure(&mut w, ia);
+        assert!(close(f.length(), tau * a, 5e-3), "{law:?}: {} vs {}", f.length(), tau * a);
+        let c = &w.cracks[0];
+        assert_eq!(c.mode, CrackMode::Shear);
+        assert!(close(c.shear_stress, tau, 5e-3));
+        assert_eq!(w.bond_counts(), (0, 0, 1));
+    }
+}
+
+#[test]
+fn engine_bond_stiffness_axial_lateral_bending() {
+    let n = DVec3::new(0.0, 0.6, 0.8);
+    let t = DVec3::X;
+    let a = PI * RW * RW;
+    let i = PI * RW.powi(4) / 4.0;
+    let (dt, steps) = (1e-7, 100);
+    let delta = 1e-9;
+    let v = delta / (dt * steps as f64);
+    let p = bond_params(f64::INFINITY, f64::INFINITY);
+
+    let (mut w, ia, _) = bonded_pair(ContactLaw::Linear, p, n, v * n, DVec3::ZERO);
+    w.run(steps as u64, &mut []).unwrap();
+    let f = w.particles.force[ia];
+    assert!(close(f.length(), KN_BOND * a * delta, 1e-6), "{} vs {}", f.length(), KN_BOND * a * delta);
+
+    let (mut w, ia, _) = bonded_pair(ContactLaw::Linear, p, n, v * t, DVec3::ZERO);
+    w.run(steps as u64, &mut []).unwrap();
+    let f = w.particles.force[ia];
+    assert!(close(f.length(), 0.5 * KN_BOND * a * delta, 1e-6));
+    assert!(f.dot(t) > 0.0, "shear drags A along with B");
+
+    // Bending: B turns about the contact point x_A + R n at ω (axis t ⊥ n), i.e. its centre
+    // moves at ω × (R n).
+    let theta = 1e-6;
+    let omega = theta / (dt * steps as f64);
+    let spin = omega * t;
+    let (mut w, ia, _) = bonded_pair(ContactLaw::Linear, p, n, spin.cross(RW * n), spin);
+    w.run(steps as u64, &mut []).unwrap();
+    let tq = w.particles.torque[ia];
+    assert!(close(tq.dot(t), KN_BOND * i * theta, 1e-6), "{} vs {}", tq.dot(t), KN_BOND * i * theta);
+    assert!(w.particles.force[ia].length() < 1e-6 * KN_BOND * i * theta / RW);
+}
+
+// ---------------------------------------------------------------------------------------
+// Cantilever: a chain of N + 1 equal spheres (radius R, centre spacing L = 2R(1 + 10⁻³), so
+// the spheres never touch and only the bonds carry load) along x, bonded neighbour to
+// neighbour (λ = 1, R̄ = R). Sphere 0 is clamped (velocity and spin fixed at zero); a lateral
+// load P along y acts on the centre of sphere N. Local damping 0.7 brings it to rest.
+//
+// Beam theory with the bond's section (A, I) and equivalent moduli E = k̄ⁿL, G = k̄ˢL over
+// ℓ = N L (Timoshenko, shear coefficient 1): w = P ℓ³ / (3 E I) + P ℓ / (G A).
+// The chain of rigid spheres joined by springs at the mid-points is exactly
+// w = P L² (N³/3 − N/12) / (k̄ⁿ I) + N P / (k̄ˢ A) (sum of the bond rotations times their lever
+// arms to the tip, plus the bond slips); its bending part differs from the beam by −1/(4N²)
+// (−0.25 % at N = 10). With k̄ˢ = k̄ⁿ/10 the shear part is 1.9 % of the total. The test checks
+// the beam formula at 5 % (the task's tolerance) and the discrete form at 0.5 % (what is left
+// is the second-order geometry of a deflection of 10⁻⁴ ℓ and the unconverged tail of the
+// damped vibration, checked below 0.1 %).
+
+struct TipLoad {
+    slot: usize,
+    load: DVec3,
+}
+
+impl Controller for TipLoad {
+    fn after_forces(&mut self, world: &mut World) {
+        world.particles.force[self.slot] += self.load;
+    }
+}
+
+#[test]
+fn engine_cantilever_matches_beam_theory() {
+    let n_bonds = 10usize;
+    let l = 2.0 * RW * (1.0 + 1e-3);
+    let kn = KN_BOND;
+    let ks = 0.1 * KN_BOND;
+    let p = BondParams {
+        kn,
+        ks,
+        radius_multiplier: 1.0,
+        tensile_strength: f64::INFINITY,
+        shear_strength: f64::INFINITY,
+    };
+    let (mut w, m) = world_with(ContactLaw::Linear, 1e-6, 0.7);
+    let ids: Vec<_> = (0..=n_bonds)
+        .map(|k| w.add_particle(DVec3::new(k as f64 * l, 0.0, 0.0), RW, m).unwrap())
+        .collect();
+    assert_eq!(w.install_bonds(p, 0.01 * RW), n_bonds);
+    let root = w.index_of(ids[0]).unwrap();
+    let tip = w.index_of(ids[n_bonds]).unwrap();
+    w.particles.flags[root] = FLAG_FIXED_VEL | FLAG_FIXED_SPIN;
+
+    let a = PI * RW * RW;
+    let i = PI * RW.powi(4) / 4.0;
+    let ell = n_bonds as f64 * l;
+    let (e_eq, g_eq) = (kn * l, ks * l);
+    let nf = n_bonds as f64;
+    // Load for a deflection of 1e-4 ℓ.
+    let compliance = ell.powi(3) / (3.0 * e_eq * i) + ell / (g_eq * a);
+    let load = 1e-4 * ell / compliance;
+    let mut ctl = TipLoad {
+        slot: tip,
+        load: load * DVec3::Y,
+    };
+    let mut history = Vec::new();
+    for _ in 0..40 {
+        w.run(2000, &mut [&mut ctl]).unwrap();
+        history.push(w.particles.pos[tip].y);
+    }
+    let deflection = *history.last().unwrap();
+    let earlier = history[history.len() - 5];
+    assert!(
+        (deflection - earlier).abs() < 1e-3 * deflection,
+        "not at rest: {earlier} → {deflection}"
+    );
+    let beam = load * compliance;
+    let discrete = load * l * l * (nf.powi(3) / 3.0 - nf / 12.0) / (kn * i) + nf * load / (ks * a);
+    eprintln!("cantilever tip deflection {deflection:.6e} m, beam {beam:.6e}, chain {discrete:.6e}");
+    assert!(close(deflection, beam, 0.05), "{deflection} vs beam {beam}");
+    assert!(close(deflection, discrete, 5e-3), "{deflection} vs chain {discrete}");
+    assert_eq!(w.bond_counts().0, n_bonds);
+}
+
+// ---------------------------------------------------------------------------------------
+// Crack records: a 3×3×3 simple-cubic block of touching spheres, bonded (54 bonds), bottom
+// layer held, top layer pulled at a prescribed velocity, straight up (tension) or mostly
+// sideways (shear). Every broken bond must leave
+// exactly one Crack: the count equals the bonds lost and the engine's broken counters, no
+// pair appears twice, normals are unit vectors along the line of centres, the crack mode
+// agrees with the stresses recorded at failure (tensile: σ_max ≥ σ_c; shear: τ_max ≥ τ_c and
+// σ_max < σ_c, since tension is tested first).
+
+#[test]
+fn engine_cracks_of_a_bonded_cube_in_tension_and_shear() {
+    // Pulled straight up the layer parts in tension; dragged sideways it parts in shear.
+    cube_cracks(DVec3::new(0.0, 0.0, 1.0), CrackMode::Tensile);
+    cube_cracks(DVec3::new(1.0, 0.0, 0.2), CrackMode::Shear);
+}
+
+fn cube_cracks(direction: DVec3, expected: CrackMode) {
+    let sigma_t = 0.1 * PSI;
+    let tau = 0.03 * PSI;
+    let p = bond_params(sigma_t, tau);
+    let (mut w, m) = world_with(ContactLaw::Linear, 1e-7, 0.7);
+    let mut ids = Vec::new();
+    for z in 0..3 {
+        for y in 0..3 {
+            for x in 0..3 {
+                let pos = 2.0 * RW * DVec3::new(x as f64, y as f64, z as f64);
+                ids.push((z, w.add_particle(pos, RW, m).unwrap()));
+            }
+        }
+    }
+    let installed = w.install_bonds(p, 1e-9);
+    assert_eq!(installed, 54);
+    let v = 1e-2;
+    for &(z, id) in &ids {
+        let s = w.index_of(id).unwrap();
+        if z == 0 {
+            w.particles.flags[s] = FLAG_FIXED_VEL | FLAG_FIXED_SPIN;
+        } else if z == 2 {
+            w.particles.flags[s] = FLAG_FIXED_VEL | FLAG_FIXED_SPIN;
+            w.particles.vel[s] = v * direction;
+        }
+    }
+    // The block parts once the gap reaches a few failure stretches.
+    let steps = (20.0 * sigma_t / KN_BOND / (v * 1e-7)) as u64;
+    w.run(steps, &mut []).unwrap();
+
+    let (intact, tensile, shear) = w.bond_counts();
+    let broken = installed - intact;
+    eprintln!("bonded cube pulled along {direction}: {broken} of {installed} bonds broken ({tensile} tensile, {shear} shear)");
+    assert!(broken >= 9, "the block did not part: {broken} broken");
+    assert_eq!(w.cracks.len(), broken);
+    assert_eq!((tensile + shear) as usize, broken);
+    let mut pairs: Vec<[u64; 2]> = w.cracks.iter().map(|c| c.ids).collect();
+    pairs.sort_unstable();
+    pairs.dedup();
+    assert_eq!(pairs.len(), broken, "a bond was recorded twice");
+    for c in &w.cracks {
+        let n = DVec3::from_array(c.normal);
+        assert!((n.length() - 1.0).abs() < 1e-12);
+        // The crack normal is the line of centres of the broken pair.
+        let xa = w.particles.pos[w.index_of(c.ids[0]).unwrap()];
+        let xb = w.particles.pos[w.index_of(c.ids[1]).unwrap()];
+        assert!(n.cross(xb - xa).length() < 1e-2 * (xb - xa).length());
+        assert_eq!(c.mode, expected);
+        match c.mode {
+            CrackMode::Tensile => assert!(c.normal_stress >= sigma_t),
+            CrackMode::Shear => {
+                assert!(c.shear_stress >= tau && c.normal_stress < sigma_t);
+            }
+        }
+        assert!(c.thickness >= 0.0 && c.radius == RW);
+    }
+}
