@@ -1,0 +1,101 @@
+//! The shared DEM benchmark (bench README): the seed pack in a six-wall box under the full
+//! Hertz–Mindlin law with restitution damping, top and bottom walls closing at 0.1 m/s.
+
+use crate::model::{ContactLaw, Elasticity, Material, SimParams, TimeStep, ViscousDamping};
+use crate::wall::{Wall, WallShape};
+use crate::world::World;
+use glam::DVec3;
+
+/// Figures of one benchmark run.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BenchReport {
+    pub threads: usize,
+    pub particles: usize,
+    pub steps: u64,
+    /// Wall-clock seconds of stepping only.
+    pub seconds: f64,
+    pub particle_steps_per_second: f64,
+    /// Mean sphere–sphere contacts per sphere at the end (2 N_c / N).
+    pub contacts_per_sphere: f64,
+    /// z force the particles exert on the top wall at the end, N.
+    pub top_wall_force_z: f64,
+    pub kinetic_energy: f64,
+    /// Engine storage estimate, bytes per particle.
+    pub bytes_per_particle: f64,
+    pub rebuilds: u64,
+}
+
+/// Build the benchmark world from a pack (metres).
+pub fn benchmark_world(pack: &sandpack_pack::Pack, threads: usize) -> World {
+    let g = 30e9;
+    let nu = 0.064;
+    let el = Elasticity::Hertz {
+        shear_modulus: g,
+        poisson: nu,
+    };
+    let params = SimParams {
+        law: ContactLaw::HertzMindlin,
+        viscous: ViscousDamping::Restitution { e: 0.5 },
+        local_damping: 0.0,
+        gravity: DVec3::new(0.0, 0.0, -9.81),
+        time_step: TimeStep::Fixed {
+            dt: 2.2e-8,
+            allow_unstable: false,
+        },
+        skin: 52.5e-6,
+        density_scaling: 1.0,
+        threads: Some(threads.max(1)),
+        reorder: true,
+    };
+    let mut w = World::new(params).expect("benchmark parameters are valid");
+    let m = w
+        .add_material(Material {
+            density: 2650.0,
+            elasticity: el,
+            friction: 0.75,
+        })
+        .expect("valid material");
+    for (c, &r) in pack.centres.iter().zip(&pack.radii) {
+        // A validated pack has finite centres and positive radii.
+        let _ = w.add_particle(DVec3::from_array(*c), r, m);
+    }
+    let (hx, hy, hz) = (3.81e-3, 3.81e-3, 5.715e-3);
+    let planes = [
+        (DVec3::new(-hx, 0.0, 0.0), DVec3::X, DVec3::ZERO),
+        (DVec3::new(hx, 0.0, 0.0), -DVec3::X, DVec3::ZERO),
+        (DVec3::new(0.0, -hy, 0.0), DVec3::Y, DVec3::ZERO),
+        (DVec3::new(0.0, hy, 0.0), -DVec3::Y, DVec3::ZERO),
+        (DVec3::new(0.0, 0.0, -hz), DVec3::Z, DVec3::new(0.0, 0.0, 0.1)),
+        (DVec3::new(0.0, 0.0, hz), -DVec3::Z, DVec3::new(0.0, 0.0, -0.1)),
+    ];
+    for (point, normal, vel) in planes {
+        let mut wall = Wall::new(WallShape::Plane { point, normal }, el, 0.25);
+        wall.velocity = vel;
+        w.add_wall(wall).expect("valid wall");
+    }
+    w
+}
+
+/// Index of the top wall in [`benchmark_world`].
+pub const TOP_WALL: usize = 5;
+
+/// Run the benchmark and report (stepping time only).
+pub fn seed_benchmark(pack: &sandpack_pack::Pack, threads: usize, steps: u64) -> BenchReport {
+    let mut w = benchmark_world(pack, threads);
+    let t0 = std::time::Instant::now();
+    let ok = w.run(steps, &mut []);
+    let seconds = t0.elapsed().as_secs_f64();
+    let n = w.particles.len();
+    BenchReport {
+        threads,
+        particles: n,
+        steps: if ok.is_ok() { steps } else { w.step },
+        seconds,
+        particle_steps_per_second: n as f64 * w.step as f64 / seconds.max(1e-12),
+        contacts_per_sphere: w.coordination_number(),
+        top_wall_force_z: w.walls[TOP_WALL].force.z,
+        kinetic_energy: w.kinetic_energy(),
+        bytes_per_particle: w.bytes_per_particle(),
+        rebuilds: w.rebuild_count(),
+    }
+}

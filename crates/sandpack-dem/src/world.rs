@@ -1,0 +1,1327 @@
+//! The simulation world: particles, walls, persistent contacts and the time step.
+//!
+//! One step (physics.md §4, PFC central difference): (1) rebuild the Verlet neighbour list
+//! if any particle moved more than half the skin since the last build; (2) contact forces
+//! for every neighbour pair and every wall candidate, computed in parallel into per-contact
+//! slots; (3) gather per particle in a fixed order (CSR of slots per particle) and add
+//! gravity; (4) controllers; (5) local damping (§3.1), velocity and position update;
+//! (6) move the walls. Reductions run over fixed-size chunks in a fixed order, so results
+//! are bit-identical whatever the thread count.
+
+use crate::bond::{self, BondKinematics, BondOutcome, BondParams, BondState};
+use crate::error::DemError;
+use crate::law::{self, PairConst};
+use crate::model::{Elasticity, Material, SimParams, TimeStep};
+use crate::particles::{FLAG_FIXED_SPIN, FLAG_FIXED_VEL, ParticleId, Particles};
+use crate::rolling::{self, RollingKinematics, RollingParams, RollingState};
+use crate::wall::{Wall, WallShape};
+use glam::DVec3;
+use rayon::prelude::*;
+use sandpack_pack::{Crack, CrackMode};
+use serde::{Deserialize, Serialize};
+use std::sync::Arc;
+
+/// Hook run at a fixed point of every step: after contact forces/torques are gathered into
+/// `particles.force/torque` (gravity included), before local damping and integration.
+/// A controller may add to `particles.force/torque`, zero spins and set `FLAG_FIXED_SPIN`,
+/// and set wall positions and velocities. It must be deterministic.
+pub trait Controller {
+    fn after_forces(&mut self, world: &mut World);
+}
+
+pub(crate) const ACTIVE: u8 = 1;
+pub(crate) const SLIDING: u8 = 2;
+const CHUNK: usize = 1024;
+const WALL_BIT: u32 = 1 << 31;
+
+/// History of one neighbour pair (A = the smaller id).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub(crate) struct PairSlot {
+    pub a: u32,
+    pub b: u32,
+    /// Elastic shear force on B, world frame, N.
+    pub shear: DVec3,
+    /// Elastic normal force of the last step, N (0 when not touching).
+    pub fn_: f64,
+    pub flags: u8,
+}
+
+/// Per-step output of a pair: force on B, torques on A and B.
+#[derive(Debug, Clone, Copy, Default)]
+pub(crate) struct PairOut {
+    f: DVec3,
+    ta: DVec3,
+    tb: DVec3,
+}
+
+/// Contact history that only bonded or rolling-resistant runs need.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub(crate) struct Extra {
+    pub prev_n: DVec3,
+    pub rolling: RollingState,
+    pub bond: Option<BondState>,
+}
+
+/// History of one wall–particle candidate.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub(crate) struct WallSlot {
+    pub wall: u32,
+    pub p: u32,
+    pub shear: DVec3,
+    pub fn_: f64,
+    /// Tangent normal stiffness of the last step, N/m.
+    pub kn: f64,
+    pub flags: u8,
+}
+
+#[derive(Debug, Clone, Copy, Default)]
+pub(crate) struct WallOut {
+    f: DVec3,
+    t: DVec3,
+}
+
+/// Energy bookkeeping (J). `kinetic` and `elastic` refer to the time of the last force
+/// evaluation; kinetic is the leap-frog product ½m v(t−½Δt)·v(t+½Δt), the quantity central
+/// differences conserve for linear springs. Work terms are cumulative since the start.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct EnergyLedger {
+    pub kinetic: f64,
+    pub elastic: f64,
+    /// Work done by gravity on the particles.
+    pub gravity_work: f64,
+    /// Work done by the moving walls on the particles.
+    pub wall_work: f64,
+    /// Energy removed by Coulomb sliding.
+    pub friction: f64,
+    /// Energy removed by local (non-viscous) damping.
+    pub local_damping: f64,
+    /// Energy removed by contact dashpots.
+    pub viscous_damping: f64,
+    /// Energy released by bond breakage (elastic energy of the broken bond is not tracked
+    /// separately; bond springs are not in `elastic`).
+    #[serde(default)]
+    pub reserved: f64,
+}
+
+impl EnergyLedger {
+    /// kinetic + elastic + losses − work input: constant for an isolated system.
+    pub fn total(&self) -> f64 {
+        self.kinetic + self.elastic + self.friction + self.local_damping + self.viscous_damping
+            - self.gravity_work
+            - self.wall_work
+    }
+}
+
+/// Critical step figures.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TimeStepReport {
+    pub dt: f64,
+    /// Critical step with the current (scaled) masses.
+    pub critical: f64,
+    /// Critical step without density scaling.
+    pub critical_unscaled: f64,
+    pub density_scaling: f64,
+}
+
+/// Private state: everything that must survive a checkpoint.
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+pub(crate) struct Core {
+    pub next_id: u64,
+    /// id → storage slot (u32::MAX when removed).
+    pub id_to_index: Vec<u32>,
+    pub slots: Vec<PairSlot>,
+    pub pair_ids: Vec<[u64; 2]>,
+    pub extras: Vec<Extra>,
+    pub wslots: Vec<WallSlot>,
+    /// (wall, particle id) of each wall slot.
+    pub wall_ids: Vec<(u32, u64)>,
+    pub csr_start: Vec<u32>,
+    pub csr: Vec<u32>,
+    pub pos_at_build: Vec<DVec3>,
+    pub radius_at_build: Vec<f64>,
+    pub wall_at_build: Vec<(DVec3, f64)>,
+    pub growth_max: f64,
+    pub disp_max: f64,
+    pub rebuild_needed: bool,
+    pub rebuilds: u64,
+    pub skin_used: f64,
+    pub rolling: Vec<((u16, u16), RollingParams)>,
+    pub ledger: EnergyLedger,
+    pub pending_gravity: f64,
+    pub pending_wall: f64,
+    pub broken_tensile: u64,
+    pub broken_shear: u64,
+    pub dt_valid: bool,
+}
+
+/// Buffers rebuilt every step (not part of the state).
+#[derive(Default)]
+pub(crate) struct Scratch {
+    pub out: Vec<PairOut>,
+    pub wout: Vec<WallOut>,
+    pub table: Vec<PairConst>,
+    pub wtable: Vec<PairConst>,
+    pub rtable: Vec<Option<RollingParams>>,
+    pub acc: Vec<ChunkAcc>,
+    pub iacc: Vec<IntAcc>,
+}
+
+#[derive(Debug, Default, Clone)]
+pub(crate) struct ChunkAcc {
+    elastic: f64,
+    friction: f64,
+    viscous: f64,
+    cracks: Vec<(u32, CrackMode, f64, f64)>,
+}
+
+#[derive(Debug, Default, Clone, Copy)]
+pub(crate) struct IntAcc {
+    kinetic: f64,
+    damping: f64,
+    gravity: f64,
+    disp2: f64,
+    bad: Option<(usize, &'static str)>,
+}
+
+/// The simulation.
+pub struct World {
+    pub particles: Particles,
+    pub walls: Vec<Wall>,
+    /// Materials, re-read every step (friction may be changed after packing).
+    pub materials: Vec<Material>,
+    pub params: SimParams,
+    pub time: f64,
+    pub step: u64,
+    /// Current time step, s (set at the first step).
+    pub dt: f64,
+    /// Cracks, appended on bond breakage in slot order within a step.
+    pub cracks: Vec<Crack>,
+    /// Set by procedures; copied into crack records.
+    pub axial_strain_tag: Option<f64>,
+    pub(crate) core: Core,
+    pub(crate) scratch: Scratch,
+    pool: Option<Arc<rayon::ThreadPool>>,
+}
+
+impl std::fmt::Debug for World {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("World")
+            .field("particles", &self.particles.len())
+            .field("walls", &self.walls.len())
+            .field("step", &self.step)
+            .field("time", &self.time)
+            .field("dt", &self.dt)
+            .finish()
+    }
+}
+
+fn make_pool(threads: Option<usize>) -> Result<Option<Arc<rayon::ThreadPool>>, DemError> {
+    match threads {
+        None => Ok(None),
+        Some(t) => rayon::ThreadPoolBuilder::new()
+            .num_threads(t)
+            .build()
+            .map(|p| Some(Arc::new(p)))
+            .map_err(|e| DemError::ThreadPool {
+                threads: t,
+                reason: e.to_string(),
+            }),
+    }
+}
+
+#[inline(always)]
+fn sgn(x: f64) -> f64 {
+    if x > 0.0 {
+        1.0
+    } else if x < 0.0 {
+        -1.0
+    } else {
+        0.0
+    }
+}
+
+#[inline(always)]
+fn damp(f: DVec3, v: DVec3, alpha: f64) -> DVec3 {
+    DVec3::new(
+        f.x - alpha * f.x.abs() * sgn(v.x),
+        f.y - alpha * f.y.abs() * sgn(v.y),
+        f.z - alpha * f.z.abs() * sgn(v.z),
+    )
+}
+
+impl World {
+    pub fn new(params: SimParams) -> Result<World, DemError> {
+        params.validate()?;
+        let pool = make_pool(params.threads)?;
+        Ok(World {
+            particles: Particles::default(),
+            walls: Vec::new(),
+            materials: Vec::new(),
+            params,
+            time: 0.0,
+            step: 0,
+            dt: 0.0,
+            cracks: Vec::new(),
+            axial_strain_tag: None,
+            core: Core {
+                rebuild_needed: true,
+                ..Core::default()
+            },
+            scratch: Scratch::default(),
+            pool,
+        })
+    }
+
+    fn check_elasticity(&self, e: &Elasticity, field: &'static str) -> Result<(), DemError> {
+        e.validate()?;
+        let lin = matches!(e, Elasticity::Linear { .. });
+        if lin != self.params.law.wants_linear() {
+            return Err(DemError::ElasticityMismatch {
+                field,
+                found: e.kind_name(),
+                law: self.params.law.name(),
+            });
+        }
+        Ok(())
+    }
+
+    pub fn add_material(&mut self, m: Material) -> Result<u16, DemError> {
+        m.validate()?;
+        self.check_elasticity(&m.elasticity, "material.elasticity")?;
+        if self.materials.len() >= u16::MAX as usize {
+            return Err(DemError::OutOfRange {
+                field: "materials",
+                value: self.materials.len() as f64,
+                allowed: "< 65535 materials",
+            });
+        }
+        self.materials.push(m);
+        self.core.dt_valid = false;
+        Ok((self.materials.len() - 1) as u16)
+    }
+
+    pub fn add_particle(
+        &mut self,
+        pos: DVec3,
+        radius: f64,
+        material: u16,
+    ) -> Result<ParticleId, DemError> {
+        for (f, v) in [("pos.x", pos.x), ("pos.y", pos.y), ("pos.z", pos.z)] {
+            if !v.is_finite() {
+                return Err(DemError::NotFinite { field: f, value: v });
+            }
+        }
+        crate::model::positive("radius", radius)?;
+        let Some(mat) = self.materials.get(material as usize) else {
+            return Err(DemError::UnknownMaterial {
+                field: "material",
+                value: material,
+                count: self.materials.len(),
+            });
+        };
+        if self.particles.len() >= (u32::MAX >> 2) as usize {
+            return Err(DemError::OutOfRange {
+                field: "particles",
+                value: self.particles.len() as f64,
+                allowed: "< 2^30 particles",
+            });
+        }
+        let m = mat.density * 4.0 / 3.0 * std::f64::consts::PI * radius.powi(3)
+            * self.params.density_scaling;
+        let id = self.core.next_id;
+        self.core.next_id += 1;
+        self.core
+            .id_to_index
+            .push(self.particles.len() as u32);
+        self.particles.push(id, pos, radius, m, material);
+        self.core.rebuild_needed = true;
+        self.core.dt_valid = false;
+        Ok(id)
+    }
+
+    /// Remove particles by id (unknown ids are ignored); their contacts go with them.
+    pub fn remove_particles(&mut self, ids: &[ParticleId]) {
+        let mut keep = vec![true; self.particles.len()];
+        let mut any = false;
+        for &id in ids {
+            if let Some(i) = self.index_of(id) {
+                keep[i] = false;
+                any = true;
+            }
+        }
+        if !any {
+            return;
+        }
+        for (i, &k) in keep.iter().enumerate() {
+            if !k {
+                let id = self.particles.id[i];
+                self.core.id_to_index[id as usize] = u32::MAX;
+            }
+        }
+        self.particles.retain(&keep);
+        for (i, &id) in self.particles.id.iter().enumerate() {
+            self.core.id_to_index[id as usize] = i as u32;
+        }
+        self.core.dt_valid = false;
+        // Slot indices are stale now: rebuild at once so measurements stay valid.
+        self.rebuild(0.0);
+    }
+
+    pub fn add_wall(&mut self, mut w: Wall) -> Result<usize, DemError> {
+        w.validate()?;
+        self.check_elasticity(&w.elasticity, "wall.elasticity")?;
+        w.force = DVec3::ZERO;
+        w.contact_count = 0;
+        w.stiffness_sum = 0.0;
+        self.walls.push(w);
+        self.core.rebuild_needed = true;
+        Ok(self.walls.len() - 1)
+    }
+
+    /// Change a radius (radius expansion); mass and inertia follow.
+    pub fn set_radius(&mut self, index: usize, r: f64) -> Result<(), DemError> {
+        crate::model::positive("radius", r)?;
+        if index >= self.particles.len() {
+            return Err(DemError::OutOfRange {
+                field: "index",
+                value: index as f64,
+                allowed: "< number of particles",
+            });
+        }
+        let mat = &self.materials[self.particles.material[index] as usize];
+        let m = mat.density * 4.0 / 3.0 * std::f64::consts::PI * r.powi(3)
+            * self.params.density_scaling;
+        self.particles.radius[index] = r;
+        self.particles.mass[index] = m;
+        self.particles.inertia[index] = 0.4 * m * r * r;
+        if let Some(&r0) = self.core.radius_at_build.get(index) {
+            self.core.growth_max = self.core.growth_max.max(r - r0);
+        }
+        self.core.dt_valid = false;
+        Ok(())
+    }
+
+    pub fn index_of(&self, id: ParticleId) -> Option<usize> {
+        match self.core.id_to_index.get(id as usize) {
+            Some(&i) if i != u32::MAX => Some(i as usize),
+            _ => None,
+        }
+    }
+
+    /// Rolling resistance for contacts between materials `mat_a` and `mat_b` (None = off).
+    pub fn set_rolling(&mut self, mat_a: u16, mat_b: u16, p: Option<RollingParams>) {
+        let key = (mat_a.min(mat_b), mat_a.max(mat_b));
+        self.core.rolling.retain(|(k, _)| *k != key);
+        if let Some(p) = p {
+            self.core.rolling.push((key, p));
+            self.core.rolling.sort_by_key(|(k, _)| *k);
+            self.enable_extras();
+        }
+    }
+
+    fn enable_extras(&mut self) {
+        if self.core.extras.len() == self.core.slots.len() && !self.core.slots.is_empty() {
+            return;
+        }
+        let pos = &self.particles.pos;
+        self.core.extras = self
+            .core
+            .slots
+            .iter()
+            .map(|s| Extra {
+                prev_n: (pos[s.b as usize] - pos[s.a as usize]).normalize_or_zero(),
+                ..Extra::default()
+            })
+            .collect();
+    }
+
+    /// Bond every particle pair in contact or with a surface gap ≤ `gap_tolerance`
+    /// (physics.md §5). Returns the number of bonds created.
+    pub fn install_bonds(&mut self, params: BondParams, gap_tolerance: f64) -> usize {
+        let gap_tolerance = gap_tolerance.max(0.0);
+        let extra = (gap_tolerance - self.effective_skin()).max(0.0) * 1.01;
+        self.rebuild(extra);
+        self.enable_extras();
+        let mut count = 0;
+        let p = &self.particles;
+        for (s, ex) in self.core.slots.iter().zip(self.core.extras.iter_mut()) {
+            let (a, b) = (s.a as usize, s.b as usize);
+            let d = (p.pos[b] - p.pos[a]).length();
+            let gap = d - p.radius[a] - p.radius[b];
+            if gap <= gap_tolerance && ex.bond.is_none() {
+                ex.bond = Some(bond::bond_new(params, p.radius[a], p.radius[b]));
+                ex.prev_n = (p.pos[b] - p.pos[a]) / d;
+                count += 1;
+            }
+        }
+        count
+    }
+
+    /// (intact, broken in tension, broken in shear).
+    pub fn bond_counts(&self) -> (usize, u64, u64) {
+        let intact = self.core.extras.iter().filter(|e| e.bond.is_some()).count();
+        (intact, self.core.broken_tensile, self.core.broken_shear)
+    }
+
+    pub(crate) fn effective_skin(&self) -> f64 {
+        if self.params.skin > 0.0 {
+            self.params.skin
+        } else {
+            0.5 * self
+                .particles
+                .radius
+                .iter()
+                .copied()
+                .fold(f64::INFINITY, f64::min)
+                .min(1e300)
+        }
+    }
+
+    /// Critical time step with the current masses (physics.md §2.3): the Rayleigh step of
+    /// the smallest sphere of each material for the Hertz laws; √(m/k) of the lightest
+    /// sphere of each material against its own stiffness max(kn, ks) for the linear law
+    /// (the contact stiffness of two such balls in series is half of it). Infinite when
+    /// there are no particles.
+    pub fn critical_dt(&self) -> f64 {
+        self.critical_dt_with(self.params.density_scaling)
+    }
+
+    fn critical_dt_with(&self, scaling: f64) -> f64 {
+        let nm = self.materials.len();
+        let mut rmin = vec![f64::INFINITY; nm];
+        let mut mmin = vec![f64::INFINITY; nm];
+        let p = &self.particles;
+        for i in 0..p.len() {
+            let m = p.material[i] as usize;
+            rmin[m] = rmin[m].min(p.radius[i]);
+            mmin[m] = mmin[m].min(p.mass[i] / self.params.density_scaling * scaling);
+        }
+        let mut dt = f64::INFINITY;
+        for (k, mat) in self.materials.iter().enumerate() {
+            if !rmin[k].is_finite() {
+                continue;
+            }
+            let d = match mat.elasticity {
+                Elasticity::Linear { kn, ks } => (mmin[k] / kn.max(ks)).sqrt(),
+                Elasticity::Hertz {
+                    shear_modulus,
+                    poisson,
+                } => {
+                    std::f64::consts::PI * rmin[k] * (mat.density * scaling / shear_modulus).sqrt()
+                        / (0.1631 * poisson + 0.8766)
+                }
+            };
+            dt = dt.min(d);
+        }
+        dt
+    }
+
+    pub fn time_step_report(&self) -> TimeStepReport {
+        TimeStepReport {
+            dt: self.dt,
+            critical: self.critical_dt(),
+            critical_unscaled: self.critical_dt_with(1.0),
+            density_scaling: self.params.density_scaling,
+        }
+    }
+
+    fn prepare(&mut self) -> Result<(), DemError> {
+        // Materials and walls are public: re-validate and rebuild the pair tables each step
+        // (a few dozen entries).
+        for m in &self.materials {
+            m.validate()?;
+            self.check_elasticity(&m.elasticity, "material.elasticity")?;
+        }
+        for w in &self.walls {
+            w.validate()?;
+            self.check_elasticity(&w.elasticity, "wall.elasticity")?;
+        }
+        let nm = self.materials.len();
+        let law = self.params.law;
+        let visc = self.params.viscous;
+        let sc = &mut self.scratch;
+        sc.table.clear();
+        sc.rtable.clear();
+        for a in 0..nm {
+            for b in 0..nm {
+                let (ma, mb) = (&self.materials[a], &self.materials[b]);
+                sc.table.push(law::pair_const(
+                    &law,
+                    &visc,
+                    &ma.elasticity,
+                    &mb.elasticity,
+                    ma.friction,
+                    mb.friction,
+                    false,
+                ));
+                let key = ((a.min(b)) as u16, (a.max(b)) as u16);
+                sc.rtable.push(
+                    self.core
+                        .rolling
+                        .iter()
+                        .find(|(k, _)| *k == key)
+                        .map(|(_, p)| *p),
+                );
+            }
+        }
+        sc.wtable.clear();
+        for w in &self.walls {
+            for m in &self.materials {
+                sc.wtable.push(law::pair_const(
+                    &law,
+                    &visc,
+                    &m.elasticity,
+                    &w.elasticity,
+                    m.friction,
+                    w.friction,
+                    true,
+                ));
+            }
+        }
+        if !self.core.dt_valid || self.dt <= 0.0 {
+            let crit = self.critical_dt();
+            self.dt = match self.params.time_step {
+                TimeStep::Auto { safety } => {
+                    if crit.is_finite() {
+                        safety * crit
+                    } else {
+                        1e-6
+                    }
+                }
+                TimeStep::Fixed { dt, allow_unstable } => {
+                    if dt > crit && !allow_unstable {
+                        return Err(DemError::UnstableTimeStep { dt, limit: crit });
+                    }
+                    dt
+                }
+            };
+            self.core.dt_valid = true;
+        }
+        Ok(())
+    }
+
+    fn install<R: Send>(&self, f: impl FnOnce() -> R + Send) -> R {
+        match &self.pool {
+            Some(p) => p.install(f),
+            None => f(),
+        }
+    }
+
+    /// One time step.
+    pub fn step(&mut self, controllers: &mut [&mut dyn Controller]) -> Result<(), DemError> {
+        self.params.validate()?;
+        self.prepare()?;
+        if self.core.rebuild_needed {
+            self.rebuild(0.0);
+        }
+        let pool = self.pool.clone();
+        let run = |w: &mut World| {
+            w.compute_forces();
+        };
+        match &pool {
+            Some(p) => p.install(|| run(self)),
+            None => run(self),
+        }
+        for c in controllers.iter_mut() {
+            c.after_forces(self);
+        }
+        let res = match &pool {
+            Some(p) => p.install(|| self.integrate()),
+            None => self.integrate(),
+        };
+        res?;
+        self.after_step();
+        Ok(())
+    }
+
+    pub fn run(&mut self, steps: u64, controllers: &mut [&mut dyn Controller]) -> Result<(), DemError> {
+        for _ in 0..steps {
+            self.step(controllers)?;
+        }
+        Ok(())
+    }
+
+    fn compute_forces(&mut self) {
+        let n = self.particles.len();
+        let dt = self.dt;
+        let nm = self.materials.len();
+        let step = self.step;
+        let time = self.time;
+        let tag = self.axial_strain_tag;
+        // Commit the work of the previous step's motion (it brought the state to now).
+        self.core.ledger.gravity_work += self.core.pending_gravity;
+        self.core.ledger.wall_work += self.core.pending_wall;
+        self.core.pending_gravity = 0.0;
+        self.core.pending_wall = 0.0;
+
+        let np = self.core.slots.len();
+        let sc = &mut self.scratch;
+        sc.out.resize(np, PairOut::default());
+        sc.wout.resize(self.core.wslots.len(), WallOut::default());
+        let p = &self.particles;
+        let table = &sc.table;
+        let rtable = &sc.rtable;
+        let has_extras = !self.core.extras.is_empty();
+        let core = &mut self.core;
+
+        let body = |slots: &mut [PairSlot], outs: &mut [PairOut], extras: &mut [Extra], base: usize| {
+            let mut acc = ChunkAcc::default();
+            for k in 0..slots.len() {
+                let s = &mut slots[k];
+                let (i, j) = (s.a as usize, s.b as usize);
+                let xa = p.pos[i];
+                let xb = p.pos[j];
+                let d = xb - xa;
+                let (ra, rb) = (p.radius[i], p.radius[j]);
+                let sumr = ra + rb;
+                let dist2 = d.length_squared();
+                let bonded = has_extras && extras[k].bond.is_some();
+                if dist2 >= sumr * sumr && !bonded {
+                    if s.flags != 0 {
+                        s.flags = 0;
+                        s.shear = DVec3::ZERO;
+                        s.fn_ = 0.0;
+                        if has_extras {
+                            extras[k].rolling = RollingState::default();
+                        }
+                    }
+                    outs[k] = PairOut::default();
+                    continue;
+                }
+                let dist = dist2.sqrt();
+                let nrm = d / dist;
+                let delta = sumr - dist;
+                let la = ra - 0.5 * delta;
+                let lb = rb - 0.5 * delta;
+                let (wa, wb) = (p.spin[i], p.spin[j]);
+                let v = (p.vel[j] - wb.cross(nrm) * lb) - (p.vel[i] + wa.cross(nrm) * la);
+                let mut f = DVec3::ZERO;
+                let mut ta = DVec3::ZERO;
+                let mut tb = DVec3::ZERO;
+                let (ma, mb) = (p.material[i] as usize, p.material[j] as usize);
+                if delta > 0.0 {
+                    if s.flags & ACTIVE == 0 {
+                        s.flags = ACTIVE;
+                        s.shear = DVec3::ZERO;
+                        if has_extras {
+                            extras[k].rolling = RollingState::default();
+                            if !bonded {
+                                extras[k].prev_n = nrm;
+                            }
+                        }
+                    }
+                    let twist = 0.5 * (wa + wb).dot(nrm) * dt;
+                    let fs_rot = law::rotate_shear(s.shear, nrm, twist);
+                    let c = &table[ma * nm + mb];
+                    let r_eff = ra * rb / sumr;
+                    let (m1, m2) = (p.mass[i], p.mass[j]);
+                    let m_eff = m1 * m2 / (m1 + m2);
+                    let o = law::contact_force(c, delta, r_eff, m_eff, nrm, v, fs_rot, dt);
+                    s.shear = o.fs;
+                    s.fn_ = o.fn_elastic;
+                    s.flags = if o.sliding { ACTIVE | SLIDING } else { ACTIVE };
+                    f = nrm * o.fn_total + o.fs_total;
+                    let tq = -nrm.cross(o.fs_total);
+                    ta = tq * la;
+                    tb = tq * lb;
+                    acc.elastic += o.elastic_energy;
+                    acc.friction += o.friction_loss;
+                    acc.viscous += o.viscous_loss;
+                    if has_extras && let Some(rp) = &rtable[ma * nm + mb] {
+                        let ia = p.inertia[i] + m1 * ra * ra;
+                        let ib = p.inertia[j] + m2 * rb * rb;
+                        let kin = RollingKinematics {
+                            normal: nrm,
+                            prev_normal: extras[k].prev_n,
+                            rel_spin: wb - wa,
+                            r_eff,
+                            normal_force: o.fn_elastic.max(0.0),
+                            ks: o.ks,
+                            inertia_eff: ia * ib / (ia + ib),
+                            dt,
+                        };
+                        let m = rolling::rolling_update(&mut extras[k].rolling, rp, &kin);
+                        tb += m;
+                        ta -= m;
+                    }
+                } else if s.flags != 0 {
+                    s.flags = 0;
+                    s.shear = DVec3::ZERO;
+                    s.fn_ = 0.0;
+                    if has_extras {
+                        extras[k].rolling = RollingState::default();
+                    }
+                }
+                if bonded {
+                    let ex = &mut extras[k];
+                    let kin = BondKinematics {
+                        normal: nrm,
+                        prev_normal: ex.prev_n,
+                        rel_vel: v,
+                        rel_spin: wb - wa,
+                        mean_spin: 0.5 * (wa + wb),
+                        dt,
+                    };
+                    let bs = ex.bond.as_mut().expect("bonded");
+                    match bond::bond_update(bs, &kin) {
+                        BondOutcome::Intact {
+                            force_on_b,
+                            moment_on_b,
+                        } => {
+                            f += force_on_b;
+                            let tq = -nrm.cross(force_on_b);
+                            ta += tq * la - moment_on_b;
+                            tb += tq * lb + moment_on_b;
+                        }
+                        BondOutcome::Broken {
+                            mode,
+                            normal_stress,
+                            shear_stress,
+                        } => {
+                            ex.bond = None;
+                            acc.cracks
+                                .push(((base + k) as u32, mode, normal_stress, shear_stress));
+                        }
+                    }
+                }
+                if has_extras {
+                    extras[k].prev_n = nrm;
+                }
+                outs[k] = PairOut { f, ta, tb };
+            }
+            acc
+        };
+
+        if has_extras {
+            core.slots
+                .par_chunks_mut(CHUNK)
+                .zip(sc.out.par_chunks_mut(CHUNK))
+                .zip(core.extras.par_chunks_mut(CHUNK))
+                .enumerate()
+                .map(|(c, ((s, o), e))| body(s, o, e, c * CHUNK))
+                .collect_into_vec(&mut sc.acc);
+        } else {
+            core.slots
+                .par_chunks_mut(CHUNK)
+                .zip(sc.out.par_chunks_mut(CHUNK))
+                .enumerate()
+                .map(|(c, (s, o))| body(s, o, &mut [], c * CHUNK))
+                .collect_into_vec(&mut sc.acc);
+        }
+
+        // Wall contacts.
+        let walls = &self.walls;
+        let wtable = &sc.wtable;
+        let wbody = |ws: &mut [WallSlot], outs: &mut [WallOut]| {
+            let mut acc = ChunkAcc::default();
+            for k in 0..ws.len() {
+                let s = &mut ws[k];
+                let w = &walls[s.wall as usize];
+                let i = s.p as usize;
+                let x = p.pos[i];
+                let r = p.radius[i];
+                let geo = w.distance(x).filter(|&(dist, _)| dist > -r && dist < r);
+                let Some((dist, nrm)) = geo else {
+                    if s.flags != 0 {
+                        s.flags = 0;
+                        s.shear = DVec3::ZERO;
+                        s.fn_ = 0.0;
+                        s.kn = 0.0;
+                    }
+                    outs[k] = WallOut::default();
+                    continue;
+                };
+                let delta = r - dist;
+                if s.flags & ACTIVE == 0 {
+                    s.shear = DVec3::ZERO;
+                }
+                let lb = r - 0.5 * delta;
+                let wi = p.spin[i];
+                let v = (p.vel[i] - wi.cross(nrm) * lb) - w.surface_velocity(nrm);
+                let twist = 0.5 * wi.dot(nrm) * dt;
+                let fs_rot = law::rotate_shear(s.shear, nrm, twist);
+                let c = &wtable[s.wall as usize * nm + p.material[i] as usize];
+                let o = law::contact_force(c, delta, r, p.mass[i], nrm, v, fs_rot, dt);
+                s.shear = o.fs;
+                s.fn_ = o.fn_elastic;
+                s.kn = o.kn;
+                s.flags = if o.sliding { ACTIVE | SLIDING } else { ACTIVE };
+                outs[k] = WallOut {
+                    f: nrm * o.fn_total + o.fs_total,
+                    t: -nrm.cross(o.fs_total) * lb,
+                };
+                acc.elastic += o.elastic_energy;
+                acc.friction += o.friction_loss;
+                acc.viscous += o.viscous_loss;
+            }
+            acc
+        };
+        let wacc: Vec<ChunkAcc> = core
+            .wslots
+            .par_chunks_mut(CHUNK)
+            .zip(sc.wout.par_chunks_mut(CHUNK))
+            .map(|(s, o)| wbody(s, o))
+            .collect();
+
+        // Reduce energies and cracks in chunk order.
+        let mut elastic = 0.0;
+        for a in sc.acc.iter().chain(wacc.iter()) {
+            elastic += a.elastic;
+            core.ledger.friction += a.friction;
+            core.ledger.viscous_damping += a.viscous;
+        }
+        core.ledger.elastic = elastic;
+        for a in sc.acc.iter() {
+            for &(slot, mode, ns, ss) in &a.cracks {
+                let s = &core.slots[slot as usize];
+                let (i, j) = (s.a as usize, s.b as usize);
+                let d = p.pos[j] - p.pos[i];
+                let dist = d.length();
+                let nrm = d / dist;
+                let gap = dist - p.radius[i] - p.radius[j];
+                let c = p.pos[i] + nrm * (p.radius[i] + 0.5 * gap);
+                match mode {
+                    CrackMode::Tensile => core.broken_tensile += 1,
+                    CrackMode::Shear => core.broken_shear += 1,
+                }
+                self.cracks.push(Crack {
+                    step,
+                    time,
+                    axial_strain: tag,
+                    position: c.to_array(),
+                    normal: nrm.to_array(),
+                    radius: 0.5 * (p.radius[i] + p.radius[j]),
+                    thickness: gap.max(0.0),
+                    mode,
+                    ids: core.pair_ids[slot as usize],
+                    normal_stress: ns,
+                    shear_stress: ss,
+                });
+            }
+        }
+
+        // Gather per particle in CSR order; add gravity on the true mass.
+        let out = &sc.out;
+        let wout = &sc.wout;
+        let csr_start = &core.csr_start;
+        let csr = &core.csr;
+        let g = self.params.gravity;
+        let inv_scale = 1.0 / self.params.density_scaling;
+        let pp = &mut self.particles;
+        let mass = &pp.mass;
+        pp.force
+            .par_chunks_mut(CHUNK)
+            .zip(pp.torque.par_chunks_mut(CHUNK))
+            .enumerate()
+            .for_each(|(c, (fo, to))| {
+                for k in 0..fo.len() {
+                    let i = c * CHUNK + k;
+                    let mut f = g * (mass[i] * inv_scale);
+                    let mut t = DVec3::ZERO;
+                    for &e in &csr[csr_start[i] as usize..csr_start[i + 1] as usize] {
+                        if e & WALL_BIT != 0 {
+                            let o = &wout[(e & !WALL_BIT) as usize];
+                            f += o.f;
+                            t += o.t;
+                        } else {
+                            let o = &out[(e >> 1) as usize];
+                            if e & 1 == 0 {
+                                f -= o.f;
+                                t += o.ta;
+                            } else {
+                                f += o.f;
+                                t += o.tb;
+                            }
+                        }
+                    }
+                    fo[k] = f;
+                    to[k] = t;
+                }
+            });
+        debug_assert_eq!(pp.force.len(), n);
+
+        // Wall outputs in slot order.
+        for w in self.walls.iter_mut() {
+            w.force = DVec3::ZERO;
+            w.contact_count = 0;
+            w.stiffness_sum = 0.0;
+        }
+        for (s, o) in core.wslots.iter().zip(wout.iter()) {
+            if s.flags & ACTIVE != 0 {
+                let w = &mut self.walls[s.wall as usize];
+                w.force -= o.f;
+                w.contact_count += 1;
+                w.stiffness_sum += s.kn;
+            }
+        }
+    }
+
+    fn integrate(&mut self) -> Result<(), DemError> {
+        let dt = self.dt;
+        let alpha = self.params.local_damping;
+        let g = self.params.gravity;
+        let inv_scale = 1.0 / self.params.density_scaling;
+        let p = &mut self.particles;
+        let (force, torque, mass, inertia, flags) =
+            (&p.force, &p.torque, &p.mass, &p.inertia, &p.flags);
+        let pab = &self.core.pos_at_build;
+        p.pos
+            .par_chunks_mut(CHUNK)
+            .zip(p.vel.par_chunks_mut(CHUNK))
+            .zip(p.spin.par_chunks_mut(CHUNK))
+            .enumerate()
+            .map(|(c, ((pos, vel), spin))| {
+                let mut a = IntAcc::default();
+                for k in 0..pos.len() {
+                    let i = c * CHUNK + k;
+                    let m = mass[i];
+                    let fl = flags[i];
+                    let v0 = vel[k];
+                    let w0 = spin[k];
+                    let mut f = force[i];
+                    let mut t = torque[i];
+                    if alpha > 0.0 {
+                        f = damp(f, v0, alpha);
+                        t = damp(t, w0, alpha);
+                    }
+                    let v1 = if fl & FLAG_FIXED_VEL == 0 {
+                        v0 + f * (dt / m)
+                    } else {
+                        v0
+                    };
+                    let w1 = if fl & FLAG_FIXED_SPIN == 0 {
+                        w0 + t * (dt / inertia[i])
+                    } else {
+                        w0
+                    };
+                    if alpha > 0.0 {
+                        let fd = f - force[i];
+                        let td = t - torque[i];
+                        a.damping -= (fd.dot(v0 + v1) + td.dot(w0 + w1)) * 0.5 * dt;
+                    }
+                    a.kinetic += 0.5 * (m * v0.dot(v1) + inertia[i] * w0.dot(w1));
+                    let x = pos[k] + v1 * dt;
+                    a.gravity += m * inv_scale * g.dot(v1) * dt;
+                    if !(x.is_finite() && w1.is_finite()) && a.bad.is_none() {
+                        a.bad = Some((i, if x.is_finite() { "spin" } else { "position" }));
+                    }
+                    a.disp2 = a.disp2.max((x - pab[i]).length_squared());
+                    pos[k] = x;
+                    vel[k] = v1;
+                    spin[k] = w1;
+                }
+                a
+            })
+            .collect_into_vec(&mut self.scratch.iacc);
+        let mut kin = 0.0;
+        let mut d2: f64 = 0.0;
+        for a in &self.scratch.iacc {
+            kin += a.kinetic;
+            self.core.ledger.local_damping += a.damping;
+            self.core.pending_gravity += a.gravity;
+            d2 = d2.max(a.disp2);
+            if let Some((i, field)) = a.bad {
+                return Err(DemError::Diverged {
+                    id: self.particles.id[i],
+                    field,
+                    step: self.step,
+                });
+            }
+        }
+        self.core.ledger.kinetic = kin;
+        self.core.disp_max = d2.sqrt();
+        Ok(())
+    }
+
+    fn after_step(&mut self) {
+        let dt = self.dt;
+        let mut wall_work = 0.0;
+        for w in self.walls.iter_mut() {
+            // Work of the wall on the particles over its motion this step.
+            let (c0, r0) = w.placement();
+            w.advance(dt);
+            let (c1, r1) = w.placement();
+            wall_work += -w.force.dot(c1 - c0);
+            if let WallShape::CylinderInside { .. } = w.shape {
+                // Radial work: the pressure acts on the radius change.
+                let _ = (r0, r1);
+            }
+        }
+        self.core.pending_wall += wall_work;
+        self.step += 1;
+        self.time += dt;
+        let half = 0.5 * self.core.skin_used;
+        let mut wmax: f64 = 0.0;
+        for (w, &(c, r)) in self.walls.iter().zip(self.core.wall_at_build.iter()) {
+            let (c1, r1) = w.placement();
+            wmax = wmax.max((c1 - c).length() + (r1 - r).abs());
+        }
+        if self.core.disp_max + self.core.growth_max > half
+            || wmax > half
+            || self.walls.len() != self.core.wall_at_build.len()
+        {
+            self.core.rebuild_needed = true;
+        }
+    }
+
+    /// Rebuild the neighbour lists (pairs within the skin, wall candidates), carrying
+    /// contact history over by a merge on the stable key.
+    pub(crate) fn rebuild(&mut self, extra: f64) {
+        let skin = self.effective_skin();
+        let range = skin + extra;
+        let n = self.particles.len();
+        if n == 0 {
+            self.core.slots.clear();
+            self.core.pair_ids.clear();
+            self.core.extras.clear();
+            self.core.wslots.clear();
+            self.core.wall_ids.clear();
+            self.core.csr_start = vec![0];
+            self.core.csr.clear();
+            self.core.pos_at_build.clear();
+            self.core.radius_at_build.clear();
+            self.core.wall_at_build = self.walls.iter().map(|w| w.placement()).collect();
+            self.core.skin_used = skin;
+            self.core.rebuild_needed = false;
+            return;
+        }
+        let grid = crate::grid::Grid::build(&self.particles.pos, &self.particles.radius, range);
+        if self.params.reorder {
+            let perm = grid.order();
+            if perm.iter().enumerate().any(|(k, &p)| p as usize != k) {
+                self.particles.permute(perm);
+                for (i, &id) in self.particles.id.iter().enumerate() {
+                    self.core.id_to_index[id as usize] = i as u32;
+                }
+            }
+        }
+        let grid = if self.params.reorder {
+            crate::grid::Grid::build(&self.particles.pos, &self.particles.radius, range)
+        } else {
+            grid
+        };
+        let p = &self.particles;
+        let pos = &p.pos;
+        let rad = &p.radius;
+        let ids = &p.id;
+        let cands = self.install(|| grid.pairs(pos, rad, ids, range));
+
+        // Merge on the id key.
+        let core = &mut self.core;
+        let has_extras = !core.extras.is_empty();
+        let mut old_order: Vec<u32> = (0..core.slots.len() as u32).collect();
+        old_order.sort_unstable_by_key(|&k| core.pair_ids[k as usize]);
+        let mut new: Vec<([u64; 2], PairSlot, Extra)> = cands
+            .iter()
+            .map(|&(i, j)| {
+                (
+                    [ids[i as usize], ids[j as usize]],
+                    PairSlot {
+                        a: i,
+                        b: j,
+                        ..PairSlot::default()
+                    },
+                    Extra {
+                        prev_n: (pos[j as usize] - pos[i as usize]).normalize_or_zero(),
+                        ..Extra::default()
+                    },
+                )
+            })
+            .collect();
+        new.sort_unstable_by_key(|e| e.0);
+        let mut kept: Vec<([u64; 2], PairSlot, Extra)> = Vec::new();
+        let mut oi = 0;
+        for e in new.iter_mut() {
+            while oi < old_order.len() && core.pair_ids[old_order[oi] as usize] < e.0 {
+                let k = old_order[oi] as usize;
+                keep_bonded(core, k, &mut kept);
+                oi += 1;
+            }
+            if oi < old_order.len() && core.pair_ids[old_order[oi] as usize] == e.0 {
+                let k = old_order[oi] as usize;
+                let o = core.slots[k];
+                e.1.shear = o.shear;
+                e.1.fn_ = o.fn_;
+                e.1.flags = o.flags;
+                if has_extras {
+                    e.2 = core.extras[k];
+                }
+                oi += 1;
+            }
+        }
+        while oi < old_order.len() {
+            let k = old_order[oi] as usize;
+            keep_bonded(core, k, &mut kept);
+            oi += 1;
+        }
+        new.extend(kept);
+        // Storage order for locality.
+        new.sort_unstable_by_key(|e| (e.1.a.min(e.1.b), e.1.a.max(e.1.b)));
+        core.pair_ids.clear();
+        core.slots.clear();
+        let mut extras = Vec::new();
+        for (k, s, x) in new {
+            core.pair_ids.push(k);
+            core.slots.push(s);
+            if has_extras {
+                extras.push(x);
+            }
+        }
+        core.extras = extras;
+        core.pair_ids.shrink_to_fit();
+        core.slots.shrink_to_fit();
+
+        // Wall candidates, keyed by (wall, id).
+        let mut wnew: Vec<((u32, u64), WallSlot)> = Vec::new();
+        for (wi, w) in self.walls.iter().enumerate() {
+            let we = enlarged(w, range);
+            for i in 0..n {
+                if let Some((dist, _)) = we.distance(pos[i])
+                    && dist - rad[i] < range
+                    && dist > -rad[i] - range
+                {
+                    wnew.push((
+                        (wi as u32, ids[i]),
+                        WallSlot {
+                            wall: wi as u32,
+                            p: i as u32,
+                            ..WallSlot::default()
+                        },
+                    ));
+                }
+            }
+        }
+        wnew.sort_unstable_by_key(|e| e.0);
+        let mut old: Vec<((u32, u64), WallSlot)> = core
+            .wslots
+            .iter()
+            .zip(core.wall_ids.iter())
+            .filter(|(s, _)| s.flags != 0)
+            .map(|(s, k)| (*k, *s))
+            .collect();
+        old.sort_unstable_by_key(|e| e.0);
+        let mut oi = 0;
+        for e in wnew.iter_mut() {
+            while oi < old.len() && old[oi].0 < e.0 {
+                oi += 1;
+            }
+            if oi < old.len() && old[oi].0 == e.0 {
+                e.1.shear = old[oi].1.shear;
+                e.1.fn_ = old[oi].1.fn_;
+                e.1.kn = old[oi].1.kn;
+                e.1.flags = old[oi].1.flags;
+            }
+        }
+        core.wslots = wnew.iter().map(|e| e.1).collect();
+        core.wall_ids = wnew.iter().map(|e| e.0).collect();
+
+        // CSR of slots per particle: pairs (side in bit 0), then walls.
+        let mut count = vec![0u32; n + 1];
+        for s in &core.slots {
+            count[s.a as usize + 1] += 1;
+            count[s.b as usize + 1] += 1;
+        }
+        for s in &core.wslots {
+            count[s.p as usize + 1] += 1;
+        }
+        for i in 0..n {
+            count[i + 1] += count[i];
+        }
+        let mut fill = count.clone();
+        let mut csr = vec![0u32; count[n] as usize];
+        for (k, s) in core.slots.iter().enumerate() {
+            let k = k as u32;
+            csr[fill[s.a as usize] as usize] = k << 1;
+            fill[s.a as usize] += 1;
+            csr[fill[s.b as usize] as usize] = (k << 1) | 1;
+            fill[s.b as usize] += 1;
+        }
+        for (k, s) in core.wslots.iter().enumerate() {
+            csr[fill[s.p as usize] as usize] = WALL_BIT | k as u32;
+            fill[s.p as usize] += 1;
+        }
+        core.csr_start = count;
+        core.csr = csr;
+        core.pos_at_build = self.particles.pos.clone();
+        core.radius_at_build = self.particles.radius.clone();
+        core.wall_at_build = self.walls.iter().map(|w| w.placement()).collect();
+        core.growth_max = 0.0;
+        core.disp_max = 0.0;
+        core.skin_used = range;
+        core.rebuild_needed = false;
+        core.rebuilds += 1;
+    }
+}
+
+fn keep_bonded(core: &Core, k: usize, kept: &mut Vec<([u64; 2], PairSlot, Extra)>) {
+    if core.extras.is_empty() || core.extras[k].bond.is_none() {
+        return;
+    }
+    let key = core.pair_ids[k];
+    let (Some(&a), Some(&b)) = (
+        core.id_to_index.get(key[0] as usize),
+        core.id_to_index.get(key[1] as usize),
+    ) else {
+        return;
+    };
+    if a == u32::MAX || b == u32::MAX {
+        return;
+    }
+    let mut s = core.slots[k];
+    s.a = a;
+    s.b = b;
+    kept.push((key, s, core.extras[k]));
+}
+
+/// The wall with its finite extents grown by `m`, for candidate search.
+fn enlarged(w: &Wall, m: f64) -> Wall {
+    let mut e = *w;
+    match &mut e.shape {
+        WallShape::Plane { .. } => {}
+        WallShape::Rect { half_u, half_v, .. } => {
+            *half_u += m;
+            *half_v += m;
+        }
+        WallShape::CylinderInside { half_height, .. } => *half_height += m,
+    }
+    e
+}
+
+impl World {
+    pub(crate) fn scratch_bytes(&self) -> usize {
+        let s = &self.scratch;
+        s.out.capacity() * std::mem::size_of::<PairOut>()
+            + s.wout.capacity() * std::mem::size_of::<WallOut>()
+    }
+
+    pub(crate) fn from_parts(
+        particles: Particles,
+        walls: Vec<Wall>,
+        materials: Vec<Material>,
+        params: SimParams,
+        time: f64,
+        step: u64,
+        dt: f64,
+        cracks: Vec<Crack>,
+        axial_strain_tag: Option<f64>,
+        core: Core,
+    ) -> Result<World, DemError> {
+        params.validate()?;
+        let pool = make_pool(params.threads)?;
+        Ok(World {
+            particles,
+            walls,
+            materials,
+            params,
+            time,
+            step,
+            dt,
+            cracks,
+            axial_strain_tag,
+            core,
+            scratch: Scratch::default(),
+            pool,
+        })
+    }
+}
+
