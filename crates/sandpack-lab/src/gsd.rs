@@ -12,8 +12,9 @@
 //!   [`Percentile::LogLinear`] interpolates the cumulative curve in log-size between sieves;
 //! - the mean diameter is the thesis's "total particle volume divided by the number of
 //!   particles", expressed as the diameter of a sphere of that mean volume,
-//!   `d̄ = (Σ f_k / Σ (f_k / d_k³))^{1/3}`. (Table 3.9 prints half of this value under "mean
-//!   diameter": 138 µm for case 2, whose volume-equivalent diameter is 277 µm.)
+//!   `d̄ = (Σ f_k / Σ (f_k / d_k³))^{1/3}`. Table 3.9's "mean diameter" is something else: the
+//!   radius of a sphere of volume 0.6 V_s / N (it reuses Table 2.1's mislabelled "particle
+//!   volume"), 138.5 µm for case 2, whose `d̄` is 328.5 µm.
 //!
 //! Fractions are by mass; grains share one density, so mass fraction = volume fraction.
 //! Sizes are diameters in metres.
@@ -502,9 +503,14 @@ impl Gsd {
             if span <= 1e-9 {
                 return None;
             }
+            // The erfc fit is monotone only to its 1e-7 accuracy: enforce it.
+            let mut run = 0.0f64;
             let curve: Vec<(f64, f64)> = curve
                 .iter()
-                .map(|&(s, p)| (s, 100.0 * (p - p0) / span))
+                .map(|&(s, p)| {
+                    run = run.max((100.0 * (p - p0) / span).min(100.0));
+                    (s, run)
+                })
                 .collect();
             Gsd::from_passing(&curve, 0.0).ok()
         };
@@ -517,7 +523,9 @@ impl Gsd {
                 match build(m, sigma) {
                     Some(g) if d50_of(&g) < d50 => a = m,
                     Some(_) => b = m,
-                    None => return None,
+                    // All mass beyond one end of the sieves: step back towards the middle.
+                    None if m < 0.5 * (lo.ln() + hi.ln()) => a = m,
+                    None => b = m,
                 }
             }
             build(0.5 * (a + b), sigma).map(|g| (0.5 * (a + b), g))

@@ -12,9 +12,10 @@
 //! d10 = 210, d30 = 297, d60 = 420 µm, Cu = 2.00, Cc = 1.00 (physics.md §14), Table 3.9 case 2.
 //! Log-linear d60 between 297 µm (35 % finer) and 420 µm (71 % finer) is
 //! 297 · (420/297)^{25/36} = 377.8 µm (physics.md §14); exact up to round-off (rel. 1e-9).
-//! The mean diameter (volume per grain as a sphere diameter) of the floored counts is
-//! (6 V_s / (π N))^{1/3} ≈ 277 µm; Table 3.9 prints half of it (138 µm) and its counts give
-//! the same number, so it is checked to 1 µm (the table's rounding).
+//! The mean diameter (volume per grain as a sphere diameter) is (6 V_s / (π N))^{1/3} =
+//! 328.5 µm (checked to 0.1 µm, the rounding of the figure); Table 3.9's "mean diameter" of
+//! 138 µm is reproduced as the radius of a sphere of volume 0.6 V_s / N (to 0.5 µm, the
+//! table's rounding).
 
 use sandpack_lab::gsd::*;
 
@@ -56,7 +57,8 @@ fn table_2_1_counts_and_volumes() {
     assert!(rel(c.solid_volume, 3.12750e-7) < 1e-5, "{}", c.solid_volume);
     // Per-grain and per-bin volumes of the table's columns.
     let grain = [4.84905e-12, 1.37173e-11, 3.87924e-11, 6.54498e-11];
-    let bin = [3.44025e-8, 7.506e-8, 1.1259e-7, 9.06905e-8];
+    // The table prints 9.06905e-8 for the last bin, a slip for 0.29 · V_s = 9.06975e-8.
+    let bin = [3.44025e-8, 7.506e-8, 1.1259e-7, 9.06975e-8];
     for (k, b) in c.bins.iter().enumerate() {
         assert!(rel(b.grain_volume, grain[k]) < 1e-5, "bin {k}");
         assert!(rel(b.bin_volume, bin[k]) < 1e-5, "bin {k}");
@@ -99,7 +101,8 @@ fn characteristic_sizes_of_table_2_1() {
     assert_eq!(g.d50(s).unwrap(), 420e-6);
     assert_eq!(g.d60(s).unwrap(), 420e-6);
     assert!((g.uniformity(s).unwrap() - 2.0).abs() < 1e-12);
-    assert!((g.curvature(s).unwrap() - 1.0).abs() < 1e-12);
+    // Cc = 297² / (210 · 420) = 1.0001 (physics.md rounds it to 1.00).
+    assert!((g.curvature(s).unwrap() - 297.0 * 297.0 / (210.0 * 420.0)).abs() < 1e-12);
     let d60 = g.d60(Percentile::LogLinear).unwrap();
     let expect = 297e-6 * (420.0f64 / 297.0).powf(25.0 / 36.0);
     assert!(rel(d60, expect) < 1e-9, "{d60}");
@@ -109,10 +112,15 @@ fn characteristic_sizes_of_table_2_1() {
         g.d10(Percentile::LogLinear),
         Err(GsdError::NoLowerEdge { .. })
     ));
+    // Volume per grain V_s / N as a sphere diameter: (6 · 3.1275e-7 / (π · 16852))^{1/3}.
     let c = g.counts(0.4, thesis_cylinder(), Rounding::Floor).unwrap();
     let per_grain = (6.0 * c.solid_volume / (std::f64::consts::PI * c.total as f64)).cbrt();
-    assert!((g.mean_diameter() - per_grain).abs() < 1e-6);
-    assert!((g.mean_diameter() / 2.0 - 138e-6).abs() < 1e-6);
+    assert!((g.mean_diameter() - per_grain).abs() < 0.05e-6);
+    assert!((g.mean_diameter() - 328.5e-6).abs() < 0.1e-6);
+    // Table 3.9's "mean diameter" (138 µm for this case) is the radius of a sphere of volume
+    // 0.6 V_s / N (the table reuses Table 2.1's mislabelled "particle volume" 1.8765e-7).
+    let thesis = (3.0 * 0.6 * c.solid_volume / (4.0 * std::f64::consts::PI * 16852.0)).cbrt();
+    assert!((thesis - 138.5e-6).abs() < 0.5e-6, "{thesis}");
 }
 
 #[test]
@@ -152,7 +160,8 @@ fn passing_curve_with_fines() {
 #[test]
 fn uniformity_family_at_fixed_d50() {
     // Table 3.9: five distributions, Cu 1.53 to 3.34, at one d50 (the log-linear d50 of the
-    // Medium Ottawa curve, 297 · (420/297)^{15/36} = 343 µm). Generated curves must have
+    // Medium Ottawa curve, 297 · (420/297)^{15/36} = 343 µm), here over the US sieves
+    // 63–1190 µm (finer mass is fines, coarser is dropped). Generated curves must have
     // exactly that Cu and d50 (solver tolerance 1e-6), and — as in the table — the number of
     // particles must rise and the mean diameter fall as Cu grows. The thesis's own curves are
     // not published, so its counts are printed for comparison, not asserted.
@@ -160,7 +169,7 @@ fn uniformity_family_at_fixed_d50() {
     let table = [(1.53, 13017u64), (2.0, 16852), (2.53, 21112), (3.03, 25855), (3.34, 30482)];
     let mut last: Option<(u64, f64)> = None;
     for (cu, thesis_n) in table {
-        let g = Gsd::for_uniformity(cu, d50, &US_SIEVES).unwrap();
+        let g = Gsd::for_uniformity(cu, d50, &US_SIEVES[3..21]).unwrap();
         let got_cu = g.uniformity(Percentile::LogLinear).unwrap();
         let got_d50 = g.d50(Percentile::LogLinear).unwrap();
         assert!(rel(got_cu, cu) < 1e-6, "Cu {got_cu} vs {cu}");
@@ -171,10 +180,13 @@ fn uniformity_family_at_fixed_d50() {
             .counts(0.4, thesis_cylinder(), Rounding::Floor)
             .unwrap()
             .total;
+        // Table 3.9's "mean diameter" convention: radius of a sphere of volume 0.6 V_s / N.
+        let t = (3.0 * 0.6 * 3.1275e-7 / (4.0 * std::f64::consts::PI * n as f64)).cbrt();
         eprintln!(
-            "Cu {cu}: {} bins, N = {n} (thesis {thesis_n}), mean diameter {:.1} µm",
+            "Cu {cu}: {} bins, N = {n} (thesis {thesis_n}), d̄ {:.1} µm, table convention {:.1} µm",
             g.bins().len(),
-            g.mean_diameter() * 1e6
+            g.mean_diameter() * 1e6,
+            t * 1e6
         );
         if let Some((n0, dm0)) = last {
             assert!(n > n0, "N must rise with Cu");

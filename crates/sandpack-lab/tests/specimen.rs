@@ -1,0 +1,194 @@
+//! Radius-expansion specimens (thesis 2.3.1, Apacking/Bpacking/Cprops.dat).
+//!
+//! Scenario: the Table 2.1 sand (210/297/420/500 µm; 0.11/0.24/0.36/0.29) at porosity 0.40
+//! in a ~2,000-grain cuboid (3.5 × 3.5 × 5.05 mm) and a ~2,000-grain cylinder (D 3.75 mm,
+//! H 5.6 mm), placed at 0.7 of full size, grown frictionless to full size.
+//!
+//! Closed forms and tolerances:
+//! - porosity `1 − Σ 4/3 π r³ / V` equals the target within ±0.005 (the brief's bound; the
+//!   expansion factor makes it exact up to round-off, so this also catches a wrong volume);
+//! - no grain outside the walls: every centre lies at least `r − δ_wall` inside each wall,
+//!   with δ_wall < 1 % of r (a grain may press into a wall by its overlap only);
+//! - max grain–grain overlap < 1 % of the smaller radius (the brief's bound for a relaxed,
+//!   nearly force-free pack);
+//! - every wall stress below the stress tolerance (the convergence criterion);
+//! - same seed → identical bits; another seed → different positions;
+//! - fabric of a cuboid pack: λ_max/λ_min of ⟨n ⊗ n⟩ < 1.2 (a random isotropic pack gives
+//!   1/3 each; with ~2,000 contacts sampling noise is a few per cent, so 1.2 fails only for
+//!   a systematic anisotropy such as layering or growth along one axis).
+
+use sandpack_lab::gsd::{Geometry, Gsd, GsdError};
+use sandpack_lab::specimen::*;
+
+fn sand() -> Gsd {
+    Gsd::from_bins(
+        &[
+            (210e-6, 0.11),
+            (297e-6, 0.24),
+            (420e-6, 0.36),
+            (500e-6, 0.29),
+        ],
+        0.0,
+    )
+    .unwrap()
+}
+
+fn cuboid() -> Geometry {
+    Geometry::Cuboid {
+        lx: 3.5e-3,
+        ly: 3.5e-3,
+        lz: 5.05e-3,
+    }
+}
+
+fn cylinder() -> Geometry {
+    Geometry::Cylinder {
+        height: 5.6e-3,
+        diameter: 3.75e-3,
+    }
+}
+
+fn run(geometry: Geometry, seed: u64) -> Specimen {
+    let params = SpecimenParams {
+        packing: PackingParams::new(geometry, 0.40, seed),
+        floaters: None,
+        material: None,
+    };
+    let mut last = None;
+    let s = make_specimen(&sand(), &params, &mut |p| last = Some(p)).unwrap();
+    eprintln!("{:?}", s.summary);
+    assert!(last.is_some(), "progress was reported");
+    s
+}
+
+fn check_pack(s: &Specimen, geometry: Geometry, tol: f64) {
+    let sum = &s.summary;
+    let n: usize = sum.classes.iter().map(|c| c.remaining as usize).sum();
+    assert!(n > 1800 && n < 2300, "{n} grains");
+    assert_eq!(s.pack.len(), n);
+    let solid = s.pack.solid_volume();
+    let porosity = 1.0 - solid / geometry.volume();
+    assert!((porosity - 0.40).abs() < 0.005, "porosity {porosity}");
+    assert!((sum.porosity - porosity).abs() < 1e-12);
+    assert!(
+        sum.overlap.max_over_radius < 0.01,
+        "max overlap {}",
+        sum.overlap.max_over_radius
+    );
+    for w in &sum.wall_stresses {
+        assert!(w.stress < tol, "wall {} at {} Pa", w.name, w.stress);
+    }
+    for (c, &r) in s.pack.centres.iter().zip(&s.pack.radii) {
+        let slack = 0.01 * r;
+        match geometry {
+            Geometry::Cuboid { lx, ly, lz } => {
+                for (x, l) in c.iter().zip([lx, ly, lz]) {
+                    assert!(x.abs() + r <= 0.5 * l + slack, "{c:?} r {r}");
+                }
+            }
+            Geometry::Cylinder { height, diameter } => {
+                assert!(c[2].abs() + r <= 0.5 * height + slack, "{c:?} r {r}");
+                let rho = (c[0] * c[0] + c[1] * c[1]).sqrt();
+                assert!(rho + r <= 0.5 * diameter + slack, "{c:?} r {r}");
+            }
+        }
+    }
+}
+
+#[test]
+fn cuboid_pack_reaches_target_and_is_isotropic() {
+    let g = cuboid();
+    let s = run(g, 7);
+    check_pack(&s, g, 1.0);
+    assert!(
+        s.summary.fabric_ratio < 1.2,
+        "fabric eigenvalues {:?}",
+        s.summary.fabric_eigenvalues
+    );
+    // Another seed gives another pack.
+    let t = run(g, 8);
+    assert_ne!(s.pack.centres, t.pack.centres);
+}
+
+#[test]
+fn cylinder_pack_reaches_target_and_repeats_bit_for_bit() {
+    let g = cylinder();
+    let s = run(g, 11);
+    check_pack(&s, g, 1.0);
+    let t = run(g, 11);
+    assert_eq!(s.pack, t.pack, "same seed, same bits");
+}
+
+#[test]
+fn floaters_and_materials() {
+    // Floaters: every grain with fewer than 4 contacts (grain and wall) is deleted, counted
+    // per class; counts must balance (placed = removed + remaining) and the porosity is
+    // recomputed from the remaining grains. Materials: friction 0.75 and the walls' 0.25 are in
+    // place afterwards, and the pack is cycled until the walls feel < 1 Pa.
+    let g = cuboid();
+    let params = SpecimenParams {
+        packing: PackingParams::new(g, 0.40, 3),
+        floaters: Some(FloaterParams::default()),
+        material: Some(MaterialParams::thesis()),
+    };
+    let s = make_specimen(&sand(), &params, &mut |_| {}).unwrap();
+    eprintln!("{:?}", s.summary);
+    let sum = &s.summary;
+    for c in &sum.classes {
+        assert_eq!(c.placed, c.requested);
+        assert_eq!(c.placed, c.removed + c.remaining);
+    }
+    let removed: u64 = sum.classes.iter().map(|c| c.removed).sum();
+    assert!(removed > 0);
+    let porosity = 1.0 - s.pack.solid_volume() / g.volume();
+    assert!((sum.porosity - porosity).abs() < 1e-12);
+    assert!(sum.porosity > sum.porosity_packed);
+    assert!(s.world.materials.iter().all(|m| m.friction == 0.75));
+    assert!(s.world.walls.iter().all(|w| w.friction == 0.25));
+    assert!(sum.converged);
+    for w in &sum.wall_stresses {
+        assert!(w.stress < 1.0, "wall {} at {} Pa", w.name, w.stress);
+    }
+}
+
+#[test]
+fn bad_input_is_rejected() {
+    let g = cuboid();
+    let mut p = PackingParams::new(g, 0.40, 1);
+    p.initial_radius_factor = 1.5;
+    let params = SpecimenParams {
+        packing: p,
+        floaters: None,
+        material: None,
+    };
+    assert!(matches!(
+        make_specimen(&sand(), &params, &mut |_| {}),
+        Err(SpecimenError::OutOfRange {
+            field: "initial_radius_factor",
+            ..
+        })
+    ));
+    let mut params = params;
+    params.packing = PackingParams::new(g, 0.95, 1);
+    assert!(matches!(
+        make_specimen(&sand(), &params, &mut |_| {}),
+        Err(SpecimenError::Gsd(GsdError::PorosityOutOfRange { .. }))
+    ));
+    // Near full size random sequential addition cannot reach a solid fraction of 0.6.
+    params.packing = PackingParams::new(g, 0.40, 1);
+    params.packing.initial_radius_factor = 0.99;
+    params.packing.max_tries = 1000;
+    assert!(matches!(
+        make_specimen(&sand(), &params, &mut |_| {}),
+        Err(SpecimenError::PlacementFailed { .. })
+    ));
+    params.packing = PackingParams::new(g, 0.40, 1);
+    params.packing.stiffness = -1.0;
+    assert!(matches!(
+        make_specimen(&sand(), &params, &mut |_| {}),
+        Err(SpecimenError::OutOfRange {
+            field: "stiffness",
+            ..
+        })
+    ));
+}
