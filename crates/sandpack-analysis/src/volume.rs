@@ -146,8 +146,16 @@ pub fn sphere_box_volume(centre: [f64; 3], r: f64, lo: [f64; 3], hi: [f64; 3]) -
         0 => sphere_volume(r),
         1 => {
             // A slab: the sphere minus the caps beyond each of the (at most two) planes.
-            let k = cut_axis;
-            r3 * (sphere_volume(1.0) - cap_volume(1.0, 1.0 - h[k]) - cap_volume(1.0, 1.0 + l[k]))
+            // Written so that no small piece is a difference of large ones.
+            let (l, h) = (l[cut_axis], h[cut_axis]);
+            let v = if l >= 0.0 {
+                cap_volume(1.0, 1.0 - l) - cap_volume(1.0, 1.0 - h)
+            } else if h <= 0.0 {
+                cap_volume(1.0, 1.0 + h) - cap_volume(1.0, 1.0 + l)
+            } else {
+                sphere_volume(1.0) - cap_volume(1.0, 1.0 - h) - cap_volume(1.0, 1.0 + l)
+            };
+            r3 * v
         }
         _ => {
             let (xs, nx) = halves(l[0], h[0]);
