@@ -133,7 +133,10 @@ pub struct BondKinematics {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum BondOutcome {
     /// Force and moment the bond exerts on B (the engine applies the opposite on A).
-    Intact { force_on_b: DVec3, moment_on_b: DVec3 },
+    Intact {
+        force_on_b: DVec3,
+        moment_on_b: DVec3,
+    },
     /// The bond broke this step; it exerts nothing from now on.
     Broken {
         mode: sandpack_pack::CrackMode,
@@ -182,7 +185,8 @@ impl BondState {
     /// Peripheral stresses (σ_max tension positive, τ_max), Pa (physics.md §5.3).
     pub fn max_stresses(&self) -> (f64, f64) {
         let a = self.area();
-        let sigma = self.normal_force / a + self.bending_moment.length() * self.radius / self.inertia();
+        let sigma =
+            self.normal_force / a + self.bending_moment.length() * self.radius / self.inertia();
         let tau = self.shear_force.length() / a
             + self.twist_moment.abs() * self.radius / self.polar_inertia();
         (sigma, tau)

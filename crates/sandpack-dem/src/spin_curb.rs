@@ -237,11 +237,11 @@ impl SpinCurb {
         if action == CurbAction::Nothing {
             return;
         }
-        for slot in 0..id.len() {
+        for (slot, pid) in id.iter().enumerate() {
             let inside = match &self.options.scope {
                 CurbScope::All => true,
-                CurbScope::Only(ids) => ids.binary_search(&id[slot]).is_ok(),
-                CurbScope::Except(ids) => ids.binary_search(&id[slot]).is_err(),
+                CurbScope::Only(ids) => ids.binary_search(pid).is_ok(),
+                CurbScope::Except(ids) => ids.binary_search(pid).is_err(),
             };
             if inside {
                 self.apply(action, spin, torque, flags, slot);

@@ -90,7 +90,11 @@ fn axial_and_lateral_stiffness() {
     let (f, m) = drive(&mut b, &kin(n, v * n, DVec3::ZERO, dt), steps);
     let a = PI * R * R;
     let expected = params(1.0, 1.0).kn * a * delta;
-    assert!(close(b.normal_force, expected, 1e-12), "{} vs {expected}", b.normal_force);
+    assert!(
+        close(b.normal_force, expected, 1e-12),
+        "{} vs {expected}",
+        b.normal_force
+    );
     // Tension pulls B back towards A.
     assert!(close(f.dot(n), -expected, 1e-12));
     assert!(m.length() < 1e-30);
@@ -98,7 +102,11 @@ fn axial_and_lateral_stiffness() {
     let mut b = bond_new(params(f64::INFINITY, f64::INFINITY), R, R);
     let (f, _) = drive(&mut b, &kin(n, v * t, DVec3::ZERO, dt), steps);
     let expected = params(1.0, 1.0).ks * a * delta;
-    assert!(close(f.dot(t), -expected, 1e-12), "{} vs {expected}", f.dot(t));
+    assert!(
+        close(f.dot(t), -expected, 1e-12),
+        "{} vs {expected}",
+        f.dot(t)
+    );
     assert!(f.dot(n).abs() < 1e-12 * expected);
 
     // Compression: approaching spheres push B away.
@@ -245,7 +253,10 @@ fn compression_does_not_break_in_tension_and_tension_wins_ties() {
     // One step that exceeds both strengths is recorded as tensile.
     let mut b = bond_new(p, R, R);
     let big = 1e3 * v;
-    let out = bond_update(&mut b, &kin(DVec3::X, big * (DVec3::X + DVec3::Y), DVec3::ZERO, dt));
+    let out = bond_update(
+        &mut b,
+        &kin(DVec3::X, big * (DVec3::X + DVec3::Y), DVec3::ZERO, dt),
+    );
     let BondOutcome::Broken {
         mode,
         normal_stress,
@@ -265,7 +276,16 @@ fn stored_vectors_turn_with_a_rigidly_rotating_pair() {
     let p = params(f64::INFINITY, f64::INFINITY);
     let mut b = bond_new(p, R, R);
     let dt = 1e-6;
-    drive(&mut b, &kin(DVec3::X, 1e-3 * DVec3::Y + 2e-3 * DVec3::Z, 1e-2 * DVec3::Y, dt), 10);
+    drive(
+        &mut b,
+        &kin(
+            DVec3::X,
+            1e-3 * DVec3::Y + 2e-3 * DVec3::Z,
+            1e-2 * DVec3::Y,
+            dt,
+        ),
+        10,
+    );
     let fs0 = b.shear_force;
     let mb0 = b.bending_moment;
     let steps = 900;
@@ -390,7 +410,13 @@ fn bond_params(tensile: f64, shear: f64) -> BondParams {
 
 /// Two touching spheres along `n`, bonded; A held still, B moved at `vel_b` with its spin
 /// fixed at `spin_b`. Returns the world and the slots of A and B.
-fn bonded_pair(law: ContactLaw, p: BondParams, n: DVec3, vel_b: DVec3, spin_b: DVec3) -> (World, usize, usize) {
+fn bonded_pair(
+    law: ContactLaw,
+    p: BondParams,
+    n: DVec3,
+    vel_b: DVec3,
+    spin_b: DVec3,
+) -> (World, usize, usize) {
     let (mut w, m) = world_with(law, 1e-7, 0.0);
     let a = w.add_particle(DVec3::ZERO, RW, m).unwrap();
     let b = w.add_particle(2.0 * RW * n, RW, m).unwrap();
@@ -424,11 +450,22 @@ fn engine_tension_break_at_tensile_strength_for_both_laws() {
     for law in [ContactLaw::Linear, ContactLaw::HertzMindlin] {
         // 2000 increments of k̄ⁿA·vΔt to σ_t·A.
         let v = sigma_t / KN_BOND / (2000.0 * 1e-7);
-        let (mut w, ia, _) = bonded_pair(law, bond_params(sigma_t, f64::INFINITY), n, v * n, DVec3::ZERO);
+        let (mut w, ia, _) = bonded_pair(
+            law,
+            bond_params(sigma_t, f64::INFINITY),
+            n,
+            v * n,
+            DVec3::ZERO,
+        );
         let (f, steps) = pull_to_failure(&mut w, ia);
         assert!((1990..=2010).contains(&steps), "{law:?}: {steps} steps");
         // Tension pulls A towards B.
-        assert!(close(f.dot(n), sigma_t * a, 5e-3), "{law:?}: {} vs {}", f.dot(n), sigma_t * a);
+        assert!(
+            close(f.dot(n), sigma_t * a, 5e-3),
+            "{law:?}: {} vs {}",
+            f.dot(n),
+            sigma_t * a
+        );
         assert!((f - f.dot(n) * n).length() < 1e-9 * f.length());
         assert_eq!(w.cracks.len(), 1);
         let c = &w.cracks[0];
@@ -450,9 +487,20 @@ fn engine_shear_break_at_shear_strength() {
     let a = PI * RW * RW;
     for law in [ContactLaw::Linear, ContactLaw::HertzMindlin] {
         let v = tau / (0.5 * KN_BOND) / (2000.0 * 1e-7);
-        let (mut w, ia, _) = bonded_pair(law, bond_params(f64::INFINITY, tau), n, v * DVec3::Y, DVec3::ZERO);
+        let (mut w, ia, _) = bonded_pair(
+            law,
+            bond_params(f64::INFINITY, tau),
+            n,
+            v * DVec3::Y,
+            DVec3::ZERO,
+        );
         let (f, _) = pull_to_failure(&mut w, ia);
-        assert!(close(f.length(), tau * a, 5e-3), "{law:?}: {} vs {}", f.length(), tau * a);
+        assert!(
+            close(f.length(), tau * a, 5e-3),
+            "{law:?}: {} vs {}",
+            f.length(),
+            tau * a
+        );
         let c = &w.cracks[0];
         assert_eq!(c.mode, CrackMode::Shear);
         assert!(close(c.shear_stress, tau, 5e-3));
@@ -474,7 +522,12 @@ fn engine_bond_stiffness_axial_lateral_bending() {
     let (mut w, ia, _) = bonded_pair(ContactLaw::Linear, p, n, v * n, DVec3::ZERO);
     w.run(steps as u64, &mut []).unwrap();
     let f = w.particles.force[ia];
-    assert!(close(f.length(), KN_BOND * a * delta, 1e-6), "{} vs {}", f.length(), KN_BOND * a * delta);
+    assert!(
+        close(f.length(), KN_BOND * a * delta, 1e-6),
+        "{} vs {}",
+        f.length(),
+        KN_BOND * a * delta
+    );
 
     let (mut w, ia, _) = bonded_pair(ContactLaw::Linear, p, n, v * t, DVec3::ZERO);
     w.run(steps as u64, &mut []).unwrap();
@@ -490,7 +543,12 @@ fn engine_bond_stiffness_axial_lateral_bending() {
     let (mut w, ia, _) = bonded_pair(ContactLaw::Linear, p, n, spin.cross(RW * n), spin);
     w.run(steps as u64, &mut []).unwrap();
     let tq = w.particles.torque[ia];
-    assert!(close(tq.dot(t), KN_BOND * i * theta, 1e-6), "{} vs {}", tq.dot(t), KN_BOND * i * theta);
+    assert!(
+        close(tq.dot(t), KN_BOND * i * theta, 1e-6),
+        "{} vs {}",
+        tq.dot(t),
+        KN_BOND * i * theta
+    );
     assert!(w.particles.force[ia].length() < 1e-6 * KN_BOND * i * theta / RW);
 }
 
@@ -536,7 +594,10 @@ fn engine_cantilever_matches_beam_theory() {
     };
     let (mut w, m) = world_with(ContactLaw::Linear, 1e-6, 0.7);
     let ids: Vec<_> = (0..=n_bonds)
-        .map(|k| w.add_particle(DVec3::new(k as f64 * l, 0.0, 0.0), RW, m).unwrap())
+        .map(|k| {
+            w.add_particle(DVec3::new(k as f64 * l, 0.0, 0.0), RW, m)
+                .unwrap()
+        })
         .collect();
     assert_eq!(w.install_bonds(p, 0.01 * RW), n_bonds);
     let root = w.index_of(ids[0]).unwrap();
@@ -568,9 +629,14 @@ fn engine_cantilever_matches_beam_theory() {
     );
     let beam = load * compliance;
     let discrete = load * l * l * (nf.powi(3) / 3.0 - nf / 12.0) / (kn * i) + nf * load / (ks * a);
-    eprintln!("cantilever tip deflection {deflection:.6e} m, beam {beam:.6e}, chain {discrete:.6e}");
+    eprintln!(
+        "cantilever tip deflection {deflection:.6e} m, beam {beam:.6e}, chain {discrete:.6e}"
+    );
     assert!(close(deflection, beam, 0.05), "{deflection} vs beam {beam}");
-    assert!(close(deflection, discrete, 5e-3), "{deflection} vs chain {discrete}");
+    assert!(
+        close(deflection, discrete, 5e-3),
+        "{deflection} vs chain {discrete}"
+    );
     assert_eq!(w.bond_counts().0, n_bonds);
 }
 
@@ -622,7 +688,9 @@ fn cube_cracks(direction: DVec3, expected: CrackMode) {
 
     let (intact, tensile, shear) = w.bond_counts();
     let broken = installed - intact;
-    eprintln!("bonded cube pulled along {direction}: {broken} of {installed} bonds broken ({tensile} tensile, {shear} shear)");
+    eprintln!(
+        "bonded cube pulled along {direction}: {broken} of {installed} bonds broken ({tensile} tensile, {shear} shear)"
+    );
     assert!(broken >= 9, "the block did not part: {broken} broken");
     assert_eq!(w.cracks.len(), broken);
     assert_eq!((tensile + shear) as usize, broken);

@@ -67,7 +67,12 @@ fn elastic_then_capped() {
     for _ in 0..steps {
         m = rolling_update(&mut s, &p, &kin(w * DVec3::X, dt));
     }
-    assert!(close(m.x, -0.5 * cap(), 1e-12), "{} vs {}", m.x, -0.5 * cap());
+    assert!(
+        close(m.x, -0.5 * cap(), 1e-12),
+        "{} vs {}",
+        m.x,
+        -0.5 * cap()
+    );
     assert!(m.y.abs() + m.z.abs() < 1e-15);
     // Three times further: capped at μr R* Fn.
     for _ in 0..3 * steps {
@@ -153,7 +158,11 @@ fn effective_inertia_and_validation() {
     // Two equal spheres: 1/I_r = 2/(I + m R²).
     let (m, r) = (1e-3, 1e-3);
     let i = 0.4 * m * r * r;
-    assert!(close(rolling_inertia(i, m, r, i, m, r), 0.5 * (i + m * r * r), 1e-15));
+    assert!(close(
+        rolling_inertia(i, m, r, i, m, r),
+        0.5 * (i + m * r * r),
+        1e-15
+    ));
     // A wall (infinite inertia) leaves the sphere's own.
     assert!(close(
         rolling_inertia(f64::INFINITY, f64::INFINITY, r, i, m, r),
@@ -167,4 +176,170 @@ fn effective_inertia_and_validation() {
     let mut p = params(0.1, false);
     p.stiffness_factor = 0.0;
     assert!(p.validate().is_err());
+}
+
+// ---------------------------------------------------------------------------------------
+// The rolling law inside the engine. The floor is a fixed sphere of radius R_f = 1000 R (the
+// engine applies rolling resistance to sphere–sphere contacts), so R* = R R_f/(R + R_f) and
+// the floor's curvature tilts gravity by s/R_f over a path s (≤ 3·10⁻⁴ rad here, a ≤ 0.3 %
+// effect on the accelerations below). A sphere of mass m, I = 0.4 m R², rests on it under
+// gravity (settled first with a normal dashpot); cap M_max = μr R* m g.
+//
+// - torque T = M_max / 2 about y: static equilibrium has no friction force and M_r = T, so
+//   the sphere turns by θ = T / k_r and stops (rolling dashpot η = 0.5 damps the elastic
+//   oscillation); checked at 2 % and at rest over the second half of the run;
+// - torque T = 3 M_max: rolling without slip with the moment at its cap,
+//   (I + m R²) α = T − M_max, checked at 2 %;
+// - launched rolling (v0, ω0 = v0/R) with no torque: the rolling moment decelerates it at
+//   a = μr g R* / (1.4 R) (= 5/7 μr g for a flat floor): (I + m R²) α = −μr R* m g with v = Rω.
+//   Checked at 2 % with the linear and the full Hertz–Mindlin law.
+
+use sandpack_dem::{
+    ContactLaw, Controller, Elasticity, FLAG_FIXED_SPIN, FLAG_FIXED_VEL, Material, SimParams,
+    TimeStep, ViscousDamping, World,
+};
+
+const RB: f64 = 1e-3;
+const RF: f64 = 1.0;
+const DT: f64 = 1e-6;
+const G: f64 = 9.81;
+
+struct Torque(DVec3);
+
+impl Controller for Torque {
+    fn after_forces(&mut self, world: &mut World) {
+        world.particles.torque[1] += self.0;
+    }
+}
+
+/// Floor sphere (slot 0, fixed) and a settled sphere on top of it (slot 1).
+fn sphere_on_floor(law: ContactLaw, rp: RollingParams) -> World {
+    let params = SimParams {
+        law,
+        viscous: ViscousDamping::Ratio {
+            normal: 0.3,
+            shear: 0.0,
+        },
+        local_damping: 0.0,
+        gravity: DVec3::new(0.0, 0.0, -G),
+        time_step: TimeStep::Fixed {
+            dt: DT,
+            allow_unstable: false,
+        },
+        skin: 0.0,
+        density_scaling: 1.0,
+        threads: Some(1),
+        reorder: false,
+    };
+    let elasticity = match law {
+        ContactLaw::Linear => Elasticity::Linear { kn: 1e4, ks: 1e4 },
+        _ => Elasticity::Hertz {
+            shear_modulus: 1e8,
+            poisson: 0.2,
+        },
+    };
+    let mut w = World::new(params).unwrap();
+    let m = w
+        .add_material(Material {
+            density: 2650.0,
+            elasticity,
+            friction: 0.5,
+        })
+        .unwrap();
+    w.add_particle(DVec3::new(0.0, 0.0, -RF), RF, m).unwrap();
+    w.add_particle(DVec3::new(0.0, 0.0, RB), RB, m).unwrap();
+    w.particles.flags[0] = FLAG_FIXED_VEL | FLAG_FIXED_SPIN;
+    // Settle the normal contact (nothing turns it yet), then switch the rolling law on.
+    w.run(5000, &mut []).unwrap();
+    w.set_rolling(m, m, Some(rp));
+    w
+}
+
+fn engine_params(damping: f64) -> RollingParams {
+    RollingParams {
+        mu_r: 0.1,
+        stiffness_factor: 1.0,
+        damping_ratio: damping,
+        twisting: false,
+    }
+}
+
+fn r_star() -> f64 {
+    RB * RF / (RB + RF)
+}
+
+#[test]
+fn engine_torque_below_the_cap_does_not_roll() {
+    let mut w = sphere_on_floor(ContactLaw::Linear, engine_params(0.5));
+    let m = w.particles.mass[1];
+    let cap = 0.1 * r_star() * m * G;
+    let t = 0.5 * cap;
+    // Linear law: contact shear stiffness of two equal springs in series.
+    let kr = 0.5e4 * r_star() * r_star();
+    let mut ctl = Torque(DVec3::new(0.0, t, 0.0));
+    let mut angle = 0.0;
+    let mut angle_half = 0.0;
+    let steps = 20_000;
+    for k in 0..steps {
+        w.step(&mut [&mut ctl]).unwrap();
+        angle += w.particles.spin[1].y * DT;
+        if k == steps / 2 {
+            angle_half = angle;
+        }
+    }
+    let expected = t / kr;
+    eprintln!("torque below the cap: rest angle {angle:.5e} rad, T/k_r {expected:.5e}");
+    assert!(
+        (angle - expected).abs() < 0.02 * expected,
+        "{angle} vs {expected}"
+    );
+    // Free rolling would have turned by ½ α t² over the second half.
+    let free = 0.5 * t / (1.4 * m * RB * RB) * (steps as f64 * 0.5 * DT).powi(2);
+    assert!((angle - angle_half).abs() < 1e-6 * free);
+}
+
+#[test]
+fn engine_torque_above_the_cap_rolls() {
+    let mut w = sphere_on_floor(ContactLaw::Linear, engine_params(0.5));
+    let m = w.particles.mass[1];
+    let cap = 0.1 * r_star() * m * G;
+    let t = 3.0 * cap;
+    let mut ctl = Torque(DVec3::new(0.0, t, 0.0));
+    w.run(2000, &mut [&mut ctl]).unwrap();
+    let w1 = w.particles.spin[1].y;
+    w.run(10_000, &mut [&mut ctl]).unwrap();
+    let w2 = w.particles.spin[1].y;
+    let alpha = (w2 - w1) / (10_000.0 * DT);
+    let expected = (t - cap) / (1.4 * m * RB * RB);
+    eprintln!("torque above the cap: α {alpha:.5} rad/s², closed form {expected:.5}");
+    assert!(
+        (alpha - expected).abs() < 0.02 * expected,
+        "{alpha} vs {expected}"
+    );
+}
+
+#[test]
+fn engine_rolling_sphere_decelerates_at_the_closed_form_rate() {
+    for law in [ContactLaw::Linear, ContactLaw::HertzMindlin] {
+        let mut w = sphere_on_floor(law, engine_params(0.0));
+        let v0 = 0.01;
+        w.particles.vel[1] = DVec3::new(v0, 0.0, 0.0);
+        w.particles.spin[1] = DVec3::new(0.0, v0 / RB, 0.0);
+        w.run(2000, &mut []).unwrap();
+        let v1 = w.particles.vel[1].x;
+        w.run(8000, &mut []).unwrap();
+        let v2 = w.particles.vel[1].x;
+        let decel = (v1 - v2) / (8000.0 * DT);
+        let expected = 0.1 * G * r_star() / (1.4 * RB);
+        eprintln!("{law:?}: rolling deceleration {decel:.5} m/s², closed form {expected:.5}");
+        assert!(
+            (decel - expected).abs() < 0.02 * expected,
+            "{law:?}: {decel} vs {expected}"
+        );
+        // Still rolling without slip: what is left is the undamped vibration of the
+        // tangential spring, a fraction of a percent of v0.
+        let slip = w.particles.vel[1].x - w.particles.spin[1].y * RB;
+        assert!(slip.abs() < 1e-2 * v0, "{law:?}: slip {slip}");
+        assert!(v2 > 0.0 && v2 < v1);
+    }
 }

@@ -141,7 +141,8 @@ fn falling_spheres() -> World {
     for k in 0..6 {
         let x = (k % 3) as f64 * 2.05 * R + 0.3 * R * (k / 3) as f64;
         let z = R * (1.0 + 2.1 * (k / 3) as f64) + 1e-6 * k as f64;
-        w.add_particle(DVec3::new(x, 0.1 * R * k as f64, z), R, m).unwrap();
+        w.add_particle(DVec3::new(x, 0.1 * R * k as f64, z), R, m)
+            .unwrap();
     }
     w.particles.spin[4] = DVec3::new(3.0, -1.0, 2.0);
     w.particles.vel[5] = DVec3::new(0.01, 0.0, 0.0);
@@ -183,7 +184,8 @@ fn options_scope_and_torque() {
     // Only particle 0 curbed; particle 1 spins freely. Torques zeroed on fixed steps.
     let (mut w, m) = world(DVec3::ZERO);
     let a = w.add_particle(DVec3::ZERO, R, m).unwrap();
-    w.add_particle(DVec3::new(10.0 * R, 0.0, 0.0), R, m).unwrap();
+    w.add_particle(DVec3::new(10.0 * R, 0.0, 0.0), R, m)
+        .unwrap();
     let mut torque = Torque {
         slots: vec![0, 1],
         torque: DVec3::new(0.0, 1e-9, 0.0),
@@ -259,7 +261,10 @@ fn crf_curbs_rolling_under_a_torque() {
     let (free, _) = rolled_distance(t, steps, None);
     let time = steps as f64 * DT;
     let closed = 0.5 * t / (1.4 * m * R) * time * time;
-    assert!((free - closed).abs() < 0.02 * closed, "free rolling {free} vs {closed}");
+    assert!(
+        (free - closed).abs() < 0.02 * closed,
+        "free rolling {free} vs {closed}"
+    );
     let mut curb = SpinCurb::new(10).unwrap();
     let (curbed, _) = rolled_distance(t, steps, Some(&mut curb));
     let ratio = free / curbed.abs().max(f64::MIN_POSITIVE);
