@@ -7,21 +7,21 @@
 //!
 //! Equations (physics.md §5.1–§5.3):
 //!
-//! - section: A = π R̄², I = π R̄⁴ / 4, J = π R̄⁴ / 2 (§5.1);
-//! - increments from the relative motion of B with respect to A during Δt, with
+//!   section: A = π R̄², I = π R̄⁴ / 4, J = π R̄⁴ / 2 (§5.1);
+//!   increments from the relative motion of B with respect to A during Δt, with
 //!   Δθ = (ω_B − ω_A) Δt split into twist Δθⁿ = Δθ·n and bending Δθˢ = Δθ − Δθⁿ n (§5.2):
 //!   ΔFⁿ = k̄ⁿ A (Vⁿ Δt)  (tension positive: separating pairs pull),
 //!   ΔFˢ = −k̄ˢ A Vˢ Δt,  ΔMⁿ = −k̄ˢ J Δθⁿ,  ΔMˢ = −k̄ⁿ I Δθˢ;
-//! - before each increment the stored shear force and bending moment are carried with the
+//!   before each increment the stored shear force and bending moment are carried with the
 //!   pair: rotated by the rotation taking the previous normal to the current one, then about
 //!   the normal by the mean spin ½(ω_A + ω_B)·n Δt (§1.3). The rotation is exact (Rodrigues),
 //!   so it preserves magnitudes, and the result is projected back onto the contact plane;
-//! - peripheral stresses, tension positive (§5.3, with the sign of Fⁿ flipped to match the
+//!   peripheral stresses, tension positive (§5.3, with the sign of Fⁿ flipped to match the
 //!   stored tension-positive force): σ_max = Fⁿ/A + |Mˢ| R̄ / I, τ_max = |Fˢ|/A + |Mⁿ| R̄ / J;
-//! - breakage: tension is tested first (σ_max ≥ σ_c → tensile), then shear (τ_max ≥ τ_c →
+//!   breakage: tension is tested first (σ_max ≥ σ_c → tensile), then shear (τ_max ≥ τ_c →
 //!   shear), as physics.md §5.3 recommends.
 //!
-//! Sign conventions: `BondState::normal_force` is tension positive; every vector (shear
+//! Sign conventions: BondState::normal_force is tension positive; every vector (shear
 //! force, bending moment, the returned force and moment) is the one acting ON B, in the world
 //! frame. The force acts at the contact point, so the engine adds its lever-arm torques
 //! (x_C − x_B) × F on B and (x_C − x_A) × (−F) on A, and applies −moment on A.

@@ -1,18 +1,18 @@
 //! Rolling resistance: an elastic–plastic spring–dashpot moment standing in for grain shape
 //! (Ai, Chen, Rotter & Ooi 2011, "type C"; physics.md §6.2). The thesis itself used spin
-//! curbing instead (see `spin_curb`); this law is the standard alternative.
+//! curbing instead (see spin_curb); this law is the standard alternative.
 //!
 //! Equations (physics.md §6.2), per contact and step, with ω_rel = ω_B − ω_A:
 //!
-//! - rolling rotation: Δθ_r = (ω_rel − (ω_rel·n) n) Δt, twist rotation Δθ_t = (ω_rel·n) Δt;
-//! - rolling stiffness k_r = stiffness_factor · k_s · R*² (the PFC `rrlinear` rule with
+//!   rolling rotation: Δθ_r = (ω_rel − (ω_rel·n) n) Δt, twist rotation Δθ_t = (ω_rel·n) Δt;
+//!   rolling stiffness k_r = stiffness_factor · k_s · R*² (the PFC rrlinear rule with
 //!   stiffness_factor = 1), R* = R_A R_B / (R_A + R_B) (wall: R of the sphere);
-//! - spring: the stored moment is carried with the contact frame (rotation from the previous
+//!   spring: the stored moment is carried with the contact frame (rotation from the previous
 //!   normal to the current one, physics.md §1.3), then M_k ← M_k − k_r Δθ_r;
-//! - plastic cap: |M_k| ≤ M_max = μr R* Fⁿ; beyond it M_k is scaled back (full mobilisation);
-//! - dashpot: C_r = 2 η_r √(I_r k_r) with I_r the effective rotational inertia the engine
+//!   plastic cap: |M_k| ≤ M_max = μr R* Fⁿ; beyond it M_k is scaled back (full mobilisation);
+//!   dashpot: C_r = 2 η_r √(I_r k_r) with I_r the effective rotational inertia the engine
 //!   passes, M_d = −C_r ω_r while elastic and 0 when fully mobilised (Ai's f = 0);
-//! - optional twisting resistance about n with the same stiffness, cap μr R* Fⁿ and dashpot:
+//!   optional twisting resistance about n with the same stiffness, cap μr R* Fⁿ and dashpot:
 //!   T ← T − k_r Δθ_t, |T| ≤ μr R* Fⁿ.
 //!
 //! Sign convention: every moment is the one acting ON B (world frame); it opposes the rotation

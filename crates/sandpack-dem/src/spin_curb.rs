@@ -1,9 +1,9 @@
 //! The thesis's spin-curbing factor, "Curb_Rolling_Factor" (CRF): grain angularity imitated by
-//! fixing sphere spins most of the time (thesis 2.2.4, Table 3.2, the `angular` function of
+//! fixing sphere spins most of the time (thesis 2.2.4, Table 3.2, the angular function of
 //! Dtriaxial.dat; physics.md §6.1).
 //!
 //! Algorithm (physics.md §6.1): in every cycle of CRF steps, spins are set to zero and held
-//! (FLAG_FIXED_SPIN) for CRF − 1 steps and left free for one step. The thesis's `angular`
+//! (FLAG_FIXED_SPIN) for CRF − 1 steps and left free for one step. The thesis's angular
 //! counts ang_count = 1, 2, …, CRF and frees the spins when ang_count reaches CRF, i.e. the free
 //! step is the last of each cycle, counted from the controller's first step. CRF = 1 is free
 //! rotation (the controller then touches nothing); the "no rotation" mode holds every spin at
@@ -16,13 +16,13 @@
 //! step is discarded. A sphere's orientation therefore changes only in free steps.
 //!
 //! Choices the thesis leaves open (physics.md §6.1) are options, defaults in brackets:
-//! which step of a cycle is free [last, as in `angular`]; whether ω is zeroed on every fixed
-//! step or only on the first one after a free step, as `angular` does [every]; whether ω is
+//! which step of a cycle is free [last, as in angular]; whether ω is zeroed on every fixed
+//! step or only on the first one after a free step, as angular does [every]; whether ω is
 //! zeroed at the start of each free step, so a free step always starts from rest [yes];
 //! whether torques are zeroed on fixed steps, which only changes what the torque arrays
 //! report since fixed spins are not integrated [no]; which particles are curbed [all, as
-//! `angular`'s unranged `fix xsp`]. The counter does not restart at a new stage unless
-//! `reset_cycle` is called.
+//! angular's unranged fix xsp]. The counter does not restart at a new stage unless
+//! reset_cycle is called.
 
 use crate::{Controller, DVec3, FLAG_FIXED_SPIN, ParticleId, World};
 use serde::{Deserialize, Serialize};

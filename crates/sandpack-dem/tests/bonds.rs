@@ -351,7 +351,9 @@ fn invalid_parameters_are_rejected() {
 //   centres (tension) or across it (shear). The bond force on A grows by k̄A·vΔt per step;
 //   the load at the last intact step is compared with σ_c·A (τ_c·A) at 0.5 %, with about
 //   2000 increments to failure (resolution 0.05 %). Run with the linear and the full
-//   Hertz–Mindlin contact law: the bond does not depend on either;
+//   Hertz–Mindlin contact law (the bond does not depend on either), and with the thesis's
+//   very soft bond stiffness (failure at a gap of 0.69 R);
+// - in compression the bond adds to the contact: F = (K + k̄ⁿA) Δ (1e-6);
 // - small axial / lateral displacements: |F| = k̄ⁿAΔ, k̄ˢAΔ with Δ the imposed displacement
 //   (1e-6; the lateral case tilts the normal by Δ/d ~ 1e-5 rad, a 1e-10 effect);
 // - bending: B turned about the contact point (so the contact points do not slide) by θ:
@@ -447,16 +449,25 @@ fn engine_tension_break_at_tensile_strength_for_both_laws() {
     let n = DVec3::new(1.0, 2.0, 2.0) / 3.0;
     let sigma_t = 0.1 * PSI;
     let a = PI * RW * RW;
-    for law in [ContactLaw::Linear, ContactLaw::HertzMindlin] {
-        // 2000 increments of k̄ⁿA·vΔt to σ_t·A.
-        let v = sigma_t / KN_BOND / (2000.0 * 1e-7);
-        let (mut w, ia, _) = bonded_pair(
-            law,
+    // The thesis's own bond stiffness (Cprops.dat pb_kn = pb_ks = 1e6 Pa/m) is so soft that
+    // the bond stretches by σ_t/k̄ⁿ = 0.69 mm, 0.69 R, before it breaks: a large-separation
+    // case for the incremental law.
+    let thesis = BondParams {
+        kn: 1e6,
+        ks: 1e6,
+        ..bond_params(sigma_t, f64::INFINITY)
+    };
+    for (law, p) in [
+        (ContactLaw::Linear, bond_params(sigma_t, f64::INFINITY)),
+        (
+            ContactLaw::HertzMindlin,
             bond_params(sigma_t, f64::INFINITY),
-            n,
-            v * n,
-            DVec3::ZERO,
-        );
+        ),
+        (ContactLaw::Linear, thesis),
+    ] {
+        // 2000 increments of k̄ⁿA·vΔt to σ_t·A.
+        let v = sigma_t / p.kn / (2000.0 * 1e-7);
+        let (mut w, ia, _) = bonded_pair(law, p, n, v * n, DVec3::ZERO);
         let (f, steps) = pull_to_failure(&mut w, ia);
         assert!((1990..=2010).contains(&steps), "{law:?}: {steps} steps");
         // Tension pulls A towards B.
@@ -550,6 +561,25 @@ fn engine_bond_stiffness_axial_lateral_bending() {
         KN_BOND * i * theta
     );
     assert!(w.particles.force[ia].length() < 1e-6 * KN_BOND * i * theta / RW);
+}
+
+#[test]
+fn engine_bond_acts_in_parallel_with_the_contact() {
+    // Pushed together by Δ from touching, the linear contact (K = k/2 for two equal balls in
+    // series, secant) and the bond (k̄ⁿA, incremental) add: F = (K + k̄ⁿA) Δ.
+    let n = DVec3::Z;
+    let (dt, steps) = (1e-7, 100);
+    let delta = 1e-9;
+    let v = delta / (dt * steps as f64);
+    let p = bond_params(f64::INFINITY, f64::INFINITY);
+    let (mut w, ia, _) = bonded_pair(ContactLaw::Linear, p, n, -v * n, DVec3::ZERO);
+    w.run(steps as u64, &mut []).unwrap();
+    let k_contact = 0.5e6;
+    let k_bond = KN_BOND * PI * RW * RW;
+    // The last step's force saw the overlap before that step's motion: (steps − 1) Δ/steps.
+    let expected = k_contact * delta * (steps - 1) as f64 / steps as f64 + k_bond * delta;
+    let f = -w.particles.force[ia].dot(n);
+    assert!(close(f, expected, 1e-6), "{f} vs {expected}");
 }
 
 // ---------------------------------------------------------------------------------------
