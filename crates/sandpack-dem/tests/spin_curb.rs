@@ -6,6 +6,8 @@
 //   with `FreeStep::First`), and there it equals T Δt / I (1e-15) with the same bits in
 //   every cycle: each free step starts from rest. The orientation, integrated as Σ ω Δt, changes only in the free steps and
 //   totals cycles · T Δt² / I (round-off, 1e-12), counted over 50 cycles;
+// - the action sequence of the thesis's angular function (CRF = 10: zero and fix at counts
+//   1…9, free at 10), and the option of zeroing only on the first fixed step;
 // - CRF = 1 gives the same bits as no controller (a few spheres falling onto a rough floor);
 //   the no-rotation mode leaves every spin at zero;
 // - the cycle position is part of the controller's serialised state: a run checkpointed in
@@ -16,7 +18,7 @@
 //   measured ratio is printed; the assertion asks for at least a factor 3.
 
 use glam::DVec3;
-use sandpack_dem::spin_curb::{CurbMode, CurbOptions, CurbScope, FreeStep, SpinCurb};
+use sandpack_dem::spin_curb::{CurbAction, CurbMode, CurbOptions, CurbScope, FreeStep, SpinCurb};
 use sandpack_dem::{
     ContactLaw, Controller, Elasticity, Material, SimParams, TimeStep, ViscousDamping, Wall,
     WallShape, World,
@@ -272,4 +274,51 @@ fn crf_curbs_rolling_under_a_torque() {
         "torque-driven sphere, {steps} steps: free {free:.4e} m, CRF = 10 {curbed:.4e} m, ratio {ratio:.1}"
     );
     assert!(ratio > 3.0, "CRF = 10 rolled {curbed} against {free} free");
+}
+
+#[test]
+fn thesis_cycle_and_zeroing_options() {
+    // The thesis's `angular` with CRF = 10: fixed (spin zeroed) at counts 1…9, free at 10.
+    let curb = SpinCurb::new(10).unwrap();
+    for k in 0..30u64 {
+        let expected = match k % 10 {
+            9 => CurbAction::Free,
+            0 => CurbAction::Fixed { first: true },
+            _ => CurbAction::Fixed { first: false },
+        };
+        assert_eq!(curb.action_at(k), expected, "step {k}");
+    }
+    assert_eq!(
+        SpinCurb::no_rotation().action_at(5),
+        CurbAction::Fixed { first: false }
+    );
+    assert_eq!(SpinCurb::new(1).unwrap().action_at(3), CurbAction::Nothing);
+
+    // A spin written on a fixed step (here by a later controller) is cleared on the next
+    // step by default, but kept until the next cycle with zero_spin_every_fixed_step = false,
+    // as `angular` (which zeroes only on the first fixed step) would.
+    struct Kick(u64);
+    impl Controller for Kick {
+        fn after_forces(&mut self, world: &mut World) {
+            self.0 += 1;
+            if self.0 == 3 {
+                world.particles.spin[0] = DVec3::X;
+            }
+        }
+    }
+    for every in [true, false] {
+        let (mut w, m) = world(DVec3::ZERO);
+        w.add_particle(DVec3::ZERO, R, m).unwrap();
+        let options = CurbOptions {
+            zero_spin_every_fixed_step: every,
+            ..CurbOptions::default()
+        };
+        let mut curb = SpinCurb::with_options(CurbMode::Factor { crf: 10 }, options).unwrap();
+        let mut kick = Kick(0);
+        w.run(4, &mut [&mut curb, &mut kick]).unwrap();
+        assert_eq!(w.particles.spin[0] == DVec3::ZERO, every);
+        // The free step (10th) starts from rest either way; the 11th zeroes it again.
+        w.run(7, &mut [&mut curb, &mut kick]).unwrap();
+        assert_eq!(w.particles.spin[0], DVec3::ZERO);
+    }
 }
