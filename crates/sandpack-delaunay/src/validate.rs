@@ -2,16 +2,19 @@
 //!
 //! It trusts nothing the builder knows: it rebuilds faces and edges from the tetrahedra, and
 //! every geometric verdict is an exact predicate. The only floating-point parts are the
-//! volume comparison (relative tolerance [`VOLUME_RTOL`]) and the circumsphere bounding box
+//! volume comparison (tolerance [`VOLUME_RTOL`] relative to the magnitude of the terms summed)
+//! and the circumsphere bounding box
 //! used to pick candidate points for the exact `insphere` test, which is inflated by a
 //! relative margin far above its round-off.
 
 use std::collections::HashMap;
 
-use crate::{FACE, NONE, Tetrahedralization, insphere, orient, signed_volume, sub};
+use crate::{FACE, NONE, Tetrahedralization, dot, insphere, orient, signed_volume, sub};
 
-/// Relative tolerance between Σ tetrahedron volumes and the volume enclosed by the hull faces.
-/// Both sums are of ~n terms with relative round-off ~1e-16 each.
+/// Tolerance between Σ tetrahedron volumes and the volume enclosed by the hull faces, relative
+/// to Σ |u|·|v|·|w| / 6 over the edge vectors of every determinant summed: each determinant's
+/// round-off is a few ulps of that product, so 1e-9 has a wide margin yet flags any gap or
+/// overlap larger than that. (Missing hull slivers are caught exactly by the convexity test.)
 pub const VOLUME_RTOL: f64 = 1e-9;
 
 /// What [`Tetrahedralization::validate`] counted.
@@ -48,6 +51,7 @@ pub(crate) fn validate(tz: &Tetrahedralization) -> Result<ValidationReport, Stri
     // Vertex indices, orientation, volumes.
     let mut used = vec![false; n];
     let mut volume_sum = 0.0;
+    let mut magnitude = 0.0;
     let mut min_volume = f64::INFINITY;
     for (t, tet) in tz.tets.iter().enumerate() {
         for (i, &v) in tet.iter().enumerate() {
@@ -66,6 +70,7 @@ pub(crate) fn validate(tz: &Tetrahedralization) -> Result<ValidationReport, Stri
         }
         let vol = signed_volume(a, b, c, d);
         volume_sum += vol;
+        magnitude += edge_product(a, b, c, d);
         min_volume = min_volume.min(vol);
     }
     if let Some(v) = used.iter().position(|&u| !u) {
@@ -156,6 +161,7 @@ pub(crate) fn validate(tz: &Tetrahedralization) -> Result<ValidationReport, Stri
     for (i, f) in hull_faces.iter().enumerate() {
         let [a, b, c] = f.map(|v| sub(p(v), origin));
         hull_volume += signed_volume([0.0; 3], a, b, c);
+        magnitude += edge_product(a, b, c, [0.0; 3]);
         for e in 0..3 {
             let (x, y) = (f[e], f[(e + 1) % 3]);
             hull_edges.entry((x.min(y), x.max(y))).or_default().push(i);
@@ -177,8 +183,7 @@ pub(crate) fn validate(tz: &Tetrahedralization) -> Result<ValidationReport, Stri
             return Err(format!("hull is reflex at edge {e:?} (faces {f:?}, {g:?})"));
         }
     }
-    let scale = volume_sum.abs().max(hull_volume.abs());
-    if (volume_sum - hull_volume).abs() > VOLUME_RTOL * scale {
+    if (volume_sum - hull_volume).abs() > VOLUME_RTOL * magnitude {
         return Err(format!(
             "sum of tet volumes {volume_sum} differs from the hull volume {hull_volume}"
         ));
@@ -283,6 +288,12 @@ fn check_empty_spheres(tz: &Tetrahedralization) -> Result<(u64, u64), String> {
         }
     }
     Ok((tests, cosph))
+}
+
+/// |a − d|·|b − d|·|c − d| / 6, the scale of the round-off of `signed_volume(a, b, c, d)`.
+fn edge_product(a: [f64; 3], b: [f64; 3], c: [f64; 3], d: [f64; 3]) -> f64 {
+    let len = |x: [f64; 3]| dot(x, x).sqrt();
+    len(sub(a, d)) * len(sub(b, d)) * len(sub(c, d)) / 6.0
 }
 
 fn sorted_face(t: &[u32; 4], k: usize) -> [u32; 3] {
