@@ -94,7 +94,7 @@ pub(crate) fn validate(tz: &Tetrahedralization) -> Result<ValidationReport, Stri
     }
     let mut hull_faces = Vec::new();
     for (t, tet) in tz.tets.iter().enumerate() {
-        for k in 0..4 {
+        for (k, face) in FACE.iter().enumerate() {
             let key = sorted_face(tet, k);
             let (a, b) = faces[&key];
             let other = if a == t as u32 { b } else { a };
@@ -104,7 +104,7 @@ pub(crate) fn validate(tz: &Tetrahedralization) -> Result<ValidationReport, Stri
                     "tet {t} face {k}: neighbour {nb} but the face is shared with {other}"
                 ));
             }
-            let f = FACE[k].map(|i| tet[i]);
+            let f = face.map(|i| tet[i]);
             if nb == NONE {
                 hull_faces.push(f);
                 continue;

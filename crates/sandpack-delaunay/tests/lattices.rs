@@ -9,6 +9,7 @@
 //!   1/6 or 1/3, so the count is between 5 and 6 per cell.
 //! - 30 integer points on the sphere x² + y² + z² = 9: every in-sphere test is zero; the hull
 //!   volume is that of their convex hull, checked by the validator.
+//!
 //! Tolerance on volumes: 1e-12 relative (f64 round-off of a 3×3 determinant of small integers
 //! and halves is exact or within a few ulps). A lattice shifted by 1000 keeps every coordinate
 //! exact but forces the predicates into their exact stages.

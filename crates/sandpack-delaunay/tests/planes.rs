@@ -10,6 +10,7 @@
 //!   [0,1]² × [0,2], volume 2.
 //! - Points on the six faces of the unit cube plus its corners: every point is on the hull,
 //!   the volume is 1.
+//!
 //! Volumes to 1e-12 relative (sums of ~10⁴ positive f64 terms).
 
 mod common;
