@@ -11,6 +11,12 @@
 //! - Points on the six faces of the unit cube plus its corners: every point is on the hull,
 //!   the volume is 1.
 //!
+//! - Points on one line plus two points off it (not coplanar with it): every tet joins a
+//!   segment between consecutive line points to the two off-line points, so there are N − 1.
+//! - The 12 integer points of the circle x² + y² = 25 plus the poles (0, 0, ±5): all 14 are
+//!   co-spherical and 12 coplanar; any triangulation of the bipyramid is Delaunay, and every
+//!   tet must contain a pole.
+//!
 //! Volumes to 1e-12 relative (sums of ~10⁴ positive f64 terms).
 
 mod common;
@@ -71,4 +77,43 @@ fn points_on_cube_faces() {
     assert!((r.volume_sum - 1.0).abs() < 1e-12);
     // Every point is on the hull surface: a triangulated sphere has F = 2V − 4.
     assert_eq!(r.hull_faces, 2 * p.len() - 4);
+}
+
+#[test]
+fn line_plus_two_points() {
+    let n = 300;
+    let mut p: Vec<[f64; 3]> = (0..n)
+        .map(|i| {
+            let t = ((i * 37) % n) as f64 / 64.0;
+            [t, 2.0 * t, -t]
+        })
+        .collect();
+    p.push([1.0, 0.0, 0.0]);
+    p.push([0.0, 0.0, 3.0]);
+    let tz = tetrahedralize(&p).unwrap();
+    let r = tz.validate().unwrap();
+    assert_eq!(r.tets, n - 1);
+    let (a, b) = (n as u32, n as u32 + 1);
+    assert!(tz.tets.iter().all(|t| t.contains(&a) && t.contains(&b)));
+}
+
+#[test]
+fn circle_and_poles() {
+    let mut p = vec![
+        [5.0, 0.0, 0.0],
+        [-5.0, 0.0, 0.0],
+        [0.0, 5.0, 0.0],
+        [0.0, -5.0, 0.0],
+    ];
+    for (x, y) in [(3.0, 4.0), (4.0, 3.0)] {
+        for (sx, sy) in [(1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0)] {
+            p.push([sx * x, sy * y, 0.0]);
+        }
+    }
+    p.push([0.0, 0.0, 5.0]);
+    p.push([0.0, 0.0, -5.0]);
+    let tz = tetrahedralize(&p).unwrap();
+    let r = tz.validate().unwrap();
+    assert_eq!(r.hull_faces, 24);
+    assert!(tz.tets.iter().all(|t| t.contains(&12) || t.contains(&13)));
 }
