@@ -4,10 +4,11 @@
 //!
 //! The indicator of an interval is a difference of two half-lines,
 //! `1[x0 < x < x1] = 1[x > x0] − 1[x > x1]`, so the indicator of a box is an alternating sum
-//! of eight "corner regions" `{x > a, y > b, z > c}`. To keep every corner argument
-//! non-negative (which makes the corner volume a single smooth integral), the box is first cut
-//! at the three planes through the sphere centre into at most eight sub-boxes, each reflected
-//! into the positive octant. For `a, b, c ≥ 0` the corner region meets the sphere iff
+//! of eight "corner regions" `{x > a, y > b, z > c}` (a face beyond the sphere drops its
+//! term or its bound). A negative bound is reflected through the sphere centre,
+//! `1[x > a] = 1 − 1[x > −a]`, until every bound is non-negative, which makes the corner
+//! volume a single smooth integral; a free axis uses the sphere's mirror symmetry
+//! (`V(·, b, c) = 2 V(0, b, c)`). For `a, b, c ≥ 0` the corner region meets the sphere iff
 //! `a² + b² + c² < R²` (its nearest point to the centre is its corner), and then
 //!
 //! ```text
@@ -92,29 +93,33 @@ fn antiderivative(a: f64, b: f64, z: f64, ta: f64, tb: f64) -> f64 {
         + a * b * z
 }
 
-/// Volume of the unit sphere in a box `[a0,a1]×[b0,b1]×[c0,c1]` inside the positive octant
-/// (`0 ≤ lo ≤ hi`), by inclusion–exclusion over its eight corners.
-fn octant_box(a: [f64; 2], b: [f64; 2], c: [f64; 2]) -> f64 {
-    let mut v = 0.0;
-    for (i, &x) in a.iter().enumerate() {
-        for (j, &y) in b.iter().enumerate() {
-            for (k, &z) in c.iter().enumerate() {
-                let sign = if (i + j + k) % 2 == 0 { 1.0 } else { -1.0 };
-                v += sign * corner_volume(x, y, z);
-            }
-        }
+/// Volume of the unit sphere in `{x > a, y > b, z > c}` for signed bounds, `None` meaning
+/// "no bound on this axis". Negative bounds are reflected,
+/// `1[x > −a] = 1 − 1[x > a]` (a.e.), until every bound is non-negative; then the corner
+/// volume, or by the sphere's symmetry `2 V(0, b, c)` with one free axis, a cap with two.
+fn signed_corner(a: Option<f64>, b: Option<f64>, c: Option<f64>) -> f64 {
+    let v = [a, b, c];
+    if v.iter().flatten().any(|&x| x >= 1.0) {
+        return 0.0;
     }
-    v
-}
-
-/// The parts of `[lo, hi]` on each side of 0, reflected onto `[0, ∞)`.
-fn halves(lo: f64, hi: f64) -> ([[f64; 2]; 2], usize) {
-    if hi <= 0.0 {
-        ([[-hi, -lo], [0.0; 2]], 1)
-    } else if lo >= 0.0 {
-        ([[lo, hi], [0.0; 2]], 1)
-    } else {
-        ([[0.0, -lo], [0.0, hi]], 2)
+    if let Some(k) = v.iter().position(|x| x.is_some_and(|x| x < 0.0)) {
+        let mut free = v;
+        free[k] = None;
+        let mut refl = v;
+        refl[k] = v[k].map(|x| -x);
+        return signed_corner(free[0], free[1], free[2]) - signed_corner(refl[0], refl[1], refl[2]);
+    }
+    let mut bounds = [0.0; 3];
+    let mut n = 0;
+    for x in v.iter().flatten() {
+        bounds[n] = *x;
+        n += 1;
+    }
+    match n {
+        3 => corner_volume(bounds[0], bounds[1], bounds[2]),
+        2 => 2.0 * corner_volume(0.0, bounds[0], bounds[1]),
+        1 => cap_volume(1.0, 1.0 - bounds[0]),
+        _ => sphere_volume(1.0),
     }
 }
 
@@ -158,14 +163,24 @@ pub fn sphere_box_volume(centre: [f64; 3], r: f64, lo: [f64; 3], hi: [f64; 3]) -
             r3 * v
         }
         _ => {
-            let (xs, nx) = halves(l[0], h[0]);
-            let (ys, ny) = halves(l[1], h[1]);
-            let (zs, nz) = halves(l[2], h[2]);
+            // Inclusion–exclusion over the box's half-spaces: 1[l < x < h] = 1[x > l] − 1[x > h],
+            // where a bound at ±1 (the sphere's extent) is no bound or an empty term.
+            let ends = |k: usize| -> [Option<Option<f64>>; 2] {
+                [
+                    Some((l[k] > -1.0).then_some(l[k])),
+                    (h[k] < 1.0).then_some(Some(h[k])),
+                ]
+            };
+            let (ex, ey, ez) = (ends(0), ends(1), ends(2));
             let mut v = 0.0;
-            for x in &xs[..nx] {
-                for y in &ys[..ny] {
-                    for z in &zs[..nz] {
-                        v += octant_box(*x, *y, *z);
+            for (i, x) in ex.iter().enumerate() {
+                let Some(x) = x else { continue };
+                for (j, y) in ey.iter().enumerate() {
+                    let Some(y) = y else { continue };
+                    for (k, z) in ez.iter().enumerate() {
+                        let Some(z) = z else { continue };
+                        let sign = if (i + j + k) % 2 == 0 { 1.0 } else { -1.0 };
+                        v += sign * signed_corner(*x, *y, *z);
                     }
                 }
             }
