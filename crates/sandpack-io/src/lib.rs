@@ -15,7 +15,7 @@
 
 pub mod atomic;
 pub mod pack;
-// pub mod plot;
+pub mod plot;
 pub mod table;
 pub mod units;
 pub mod vtk;
