@@ -32,6 +32,20 @@
 //! `(a − d) · ((b − d) × (c − d)) > 0`, the opposite sign of the right-handed
 //! `(b − a) · ((c − a) × (d − a))`.
 //!
+//! ```
+//! use sandpack_delaunay::{NONE, tetrahedralize};
+//! let cube: Vec<[f64; 3]> = (0..8u32)
+//!     .map(|c| [c & 1, (c >> 1) & 1, (c >> 2) & 1].map(f64::from))
+//!     .collect();
+//! let tz = tetrahedralize(&cube)?;
+//! let total: f64 = (0..tz.tets.len()).map(|t| tz.volume(t)).sum();
+//! assert!((total - 1.0).abs() < 1e-15);
+//! assert_eq!(tz.hull_faces().count(), 12);
+//! assert!(tz.neighbors.iter().flatten().any(|&n| n == NONE));
+//! tz.validate().expect("a valid Delaunay tetrahedralization");
+//! # Ok::<(), sandpack_delaunay::DelaunayError>(())
+//! ```
+//!
 //! Range of validity: Shewchuk's predicates are exact as long as no intermediate product
 //! overflows or underflows. Coordinates are therefore limited to `|x| ≤ MAX_COORDINATE`
 //! (checked), and differences between coordinates should not be below about 1e-50 of the
@@ -60,6 +74,10 @@ pub enum DelaunayError {
     TooFewPoints { n: usize },
     #[error("too many points: {n} (at most {max})")]
     TooManyPoints { n: usize, max: usize },
+    /// The tetrahedron count would exceed the `u32` ids (only degenerate input such as
+    /// points on two skew lines, with Θ(n²) tetrahedra, gets there).
+    #[error("more than {max} tetrahedra after inserting {points} points")]
+    TooManyTets { points: usize, max: usize },
     #[error("point {index} has a non-finite coordinate {value}")]
     NotFinite { index: usize, value: f64 },
     #[error("point {index} has coordinate {value}, outside the accepted range ±{limit}")]

@@ -26,6 +26,8 @@ use crate::{
 const GHOST: u32 = u32::MAX - 1;
 /// Marks a tetrahedron slot that is free for reuse.
 const DEAD: u32 = u32::MAX;
+/// Tetrahedron ids, ghosts included, must stay below the `NONE` marker.
+const MAX_TETS: usize = (u32::MAX - 1) as usize;
 
 pub(crate) fn tetrahedralize(input: &[[f64; 3]]) -> Result<Tetrahedralization, DelaunayError> {
     let n = input.len();
@@ -61,7 +63,10 @@ pub(crate) fn tetrahedralize(input: &[[f64; 3]]) -> Result<Tetrahedralization, D
     b.init();
     let mut last = 0u32;
     for v in 4..n as u32 {
-        last = b.insert(v, last);
+        last = b.insert(v, last).ok_or(DelaunayError::TooManyTets {
+            points: v as usize,
+            max: MAX_TETS,
+        })?;
     }
     Ok(b.finish(input, &order))
 }
@@ -279,8 +284,9 @@ impl Builder {
         insphere(self.p(v[0]), self.p(v[1]), self.p(v[2]), self.p(v[3]), p) > 0.0
     }
 
-    /// Insert internal vertex `pi`; returns one of the new tetrahedra.
-    fn insert(&mut self, pi: u32, start: u32) -> u32 {
+    /// Insert internal vertex `pi`; returns one of the new tetrahedra, or `None` when the
+    /// tetrahedron ids would no longer fit in `u32` (the build is then abandoned).
+    fn insert(&mut self, pi: u32, start: u32) -> Option<u32> {
         let p = self.p(pi);
         let t0 = self.locate(p, start);
         self.stamp = self.stamp.wrapping_add(2);
@@ -343,6 +349,9 @@ impl Builder {
                     id
                 }
                 None => {
+                    if self.tets.len() >= MAX_TETS {
+                        return None;
+                    }
                     self.tets.push(f.verts);
                     self.nbr.push([NONE; 4]);
                     self.mark.push(0);
@@ -376,7 +385,7 @@ impl Builder {
                 newest = id;
             }
         }
-        newest
+        Some(newest)
     }
 
     /// Drop ghost and free tetrahedra and map vertices back to input indices.
