@@ -175,8 +175,7 @@ pub fn true_triaxial_peaks(peaks: &[(f64, f64, f64)]) -> Result<Vec<TruePeak>> {
         crate::check_finite("sigma1", s1)?;
         crate::check_finite("sigma2", s2)?;
         crate::check_finite("sigma3", s3)?;
-        let tau =
-            ((s1 - s2).powi(2) + (s2 - s3).powi(2) + (s3 - s1).powi(2)).sqrt() / 3.0;
+        let tau = ((s1 - s2).powi(2) + (s2 - s3).powi(2) + (s3 - s1).powi(2)).sqrt() / 3.0;
         out.push(TruePeak {
             s1,
             s2,
@@ -205,7 +204,10 @@ pub fn mogi_coulomb(peaks: &[(f64, f64, f64)]) -> Result<MogiCoulomb> {
     let sin = line.slope / k;
     let (phi, c) = if sin.abs() < 1.0 {
         let phi = sin.asin();
-        (Some(phi.to_degrees()), Some(line.intercept / (k * phi.cos())))
+        (
+            Some(phi.to_degrees()),
+            Some(line.intercept / (k * phi.cos())),
+        )
     } else {
         (None, None)
     };

@@ -201,10 +201,20 @@ impl<'a> PorosityIndex<'a> {
                 max: pmax,
             });
         }
-        let us = window_centres(boundary.lo[iu], boundary.hi[iu], spec.cube_side, spec.spacing)
-            .unwrap_or_default();
-        let vs = window_centres(boundary.lo[iv], boundary.hi[iv], spec.cube_side, spec.spacing)
-            .unwrap_or_default();
+        let us = window_centres(
+            boundary.lo[iu],
+            boundary.hi[iu],
+            spec.cube_side,
+            spec.spacing,
+        )
+        .unwrap_or_default();
+        let vs = window_centres(
+            boundary.lo[iv],
+            boundary.hi[iv],
+            spec.cube_side,
+            spec.spacing,
+        )
+        .unwrap_or_default();
         let porosity: Vec<f64> = (0..us.len() * vs.len())
             .into_par_iter()
             .map(|idx| {

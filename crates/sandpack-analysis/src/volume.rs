@@ -84,10 +84,13 @@ fn antiderivative(a: f64, b: f64, z: f64, ta: f64, tb: f64) -> f64 {
             // a = 0: asin(a/ρ) vanishes identically, and so does its integral.
             return 0.0;
         }
-        p * x.atan2(t) - x * ((k2 * th - z * t) / 6.0 - 2.0 / 3.0 * th)
+        p * x.atan2(t)
+            - x * ((k2 * th - z * t) / 6.0 - 2.0 / 3.0 * th)
             - 2.0 / 3.0 * (x * z).atan2(t)
     };
-    FRAC_PI_4 * p - 0.5 * g(a, ka2, tha, ta) - 0.5 * g(b, kb2, thb, tb)
+    FRAC_PI_4 * p
+        - 0.5 * g(a, ka2, tha, ta)
+        - 0.5 * g(b, kb2, thb, tb)
         - 0.25 * a * (z * ta + ka2 * tha)
         - 0.25 * b * (z * tb + kb2 * thb)
         + a * b * z

@@ -59,14 +59,23 @@ fn angle_close(a: f64, b: f64, period: f64, tol: f64) -> bool {
 #[test]
 fn conventions_on_four_quadrants() {
     // (dip direction azimuth, expected strike line angle from +x towards +y)
-    let cases = [(90.0, 90.0), (0.0, 0.0), (270.0, 90.0), (180.0, 0.0), (45.0, 135.0)];
+    let cases = [
+        (90.0, 90.0),
+        (0.0, 0.0),
+        (270.0, 90.0),
+        (180.0, 0.0),
+        (45.0, 135.0),
+    ];
     for &(dd, strike_line) in &cases {
         let n = normal_of(60.0, dd);
         for sense in [1.0, -1.0] {
             let o = orientation([sense * n[0], sense * n[1], sense * n[2]]).unwrap();
             assert!((o.dip_deg - 60.0).abs() < 1e-9);
             assert!(angle_close(o.dip_direction_deg, dd, 360.0, 1e-9), "{o:?}");
-            assert!(angle_close(o.strike_axial_deg, strike_line, 180.0, 1e-9), "{o:?}");
+            assert!(
+                angle_close(o.strike_axial_deg, strike_line, 180.0, 1e-9),
+                "{o:?}"
+            );
             // Right-hand rule: the dip direction is the strike turned 90° clockwise.
             let s = o.strike_deg.to_radians();
             let d = [s.sin(), -s.cos()];
@@ -128,15 +137,24 @@ fn clustered_cracks_give_known_peaks() {
     let sel = select(&cracks, &CrackSelection::default());
     let o = orientations(&sel);
     let dip = dip_histogram(&o, 10.0).unwrap();
-    let peak = (0..dip.counts.len()).max_by_key(|&i| dip.counts[i]).unwrap();
+    let peak = (0..dip.counts.len())
+        .max_by_key(|&i| dip.counts[i])
+        .unwrap();
     assert!(dip.edges[peak] <= dip0 && dip0 < dip.edges[peak + 1]);
     assert_eq!(dip.total(), 3000);
     let rose = strike_rose(&o, 10.0, RoseRange::Half).unwrap();
-    let peak = (0..rose.counts.len()).max_by_key(|&i| rose.counts[i]).unwrap();
+    let peak = (0..rose.counts.len())
+        .max_by_key(|&i| rose.counts[i])
+        .unwrap();
     assert!(rose.edges[peak] <= strike0 && strike0 < rose.edges[peak + 1]);
     let fab = crack_fabric(&sel).unwrap();
     assert!((fab.dominant.dip_deg - dip0).abs() < 1.0);
-    assert!(angle_close(fab.dominant.strike_axial_deg, strike0, 180.0, 1.0));
+    assert!(angle_close(
+        fab.dominant.strike_axial_deg,
+        strike0,
+        180.0,
+        1.0
+    ));
     assert!(fab.eigenvalues[2] > 0.95);
     let normals: Vec<[f64; 3]> = sel.iter().map(|c| c.normal).collect();
     let grid = density_grid(&normals, 41, Projection::EqualArea, None).unwrap();
@@ -150,7 +168,10 @@ fn clustered_cracks_give_known_peaks() {
     let n = grid.coords.len();
     let at = [grid.coords[imax % n], grid.coords[imax / n]];
     let pole = project_normal(n0, Projection::EqualArea).unwrap();
-    assert!((at[0] - pole[0]).hypot(at[1] - pole[1]) <= 0.05, "{at:?} vs {pole:?}");
+    assert!(
+        (at[0] - pole[0]).hypot(at[1] - pole[1]) <= 0.05,
+        "{at:?} vs {pole:?}"
+    );
 }
 
 #[test]
@@ -227,6 +248,9 @@ fn strain_counts_and_selection() {
     ));
     assert!(matches!(
         dip_histogram(&[], 0.0),
-        Err(AnalysisError::OutOfRange { field: "bin_deg", .. })
+        Err(AnalysisError::OutOfRange {
+            field: "bin_deg",
+            ..
+        })
     ));
 }

@@ -42,7 +42,10 @@ fn envelope_through_origin_and_mohr_coulomb() {
     let (phi, c) = (30f64.to_radians(), 1.0e6);
     let b = (1.0 + phi.sin()) / (1.0 - phi.sin());
     let a = 2.0 * c * phi.cos() / (1.0 - phi.sin());
-    let pts: Vec<(f64, f64)> = [0.5e6, 1e6, 2e6, 4e6].iter().map(|&s3| (s3, a + b * s3)).collect();
+    let pts: Vec<(f64, f64)> = [0.5e6, 1e6, 2e6, 4e6]
+        .iter()
+        .map(|&s3| (s3, a + b * s3))
+        .collect();
     let mc = mohr_coulomb(&pts).unwrap();
     assert!(rel(mc.friction_angle_deg, 30.0) < 1e-9);
     assert!(rel(mc.cohesion, c) < 1e-9);
@@ -55,11 +58,19 @@ fn envelope_through_origin_and_mohr_coulomb() {
 
     assert!(matches!(
         mohr_coulomb(&pts[..1]),
-        Err(AnalysisError::TooFew { got: 1, needed: 2, .. })
+        Err(AnalysisError::TooFew {
+            got: 1,
+            needed: 2,
+            ..
+        })
     ));
     assert!(matches!(
         envelope_through_origin(&[]),
-        Err(AnalysisError::TooFew { got: 0, needed: 1, .. })
+        Err(AnalysisError::TooFew {
+            got: 0,
+            needed: 1,
+            ..
+        })
     ));
     assert!(matches!(
         mohr_coulomb(&[(1e6, 3e6), (1e6, 4e6)]),
@@ -67,7 +78,10 @@ fn envelope_through_origin_and_mohr_coulomb() {
     ));
     assert!(matches!(
         envelope_through_origin(&[(1e6, 0.5e6)]),
-        Err(AnalysisError::OutOfRange { field: "envelope slope", .. })
+        Err(AnalysisError::OutOfRange {
+            field: "envelope slope",
+            ..
+        })
     ));
 }
 
@@ -136,14 +150,22 @@ fn sliding_fraction_in_a_sphere() {
         let t = i as f64 / 100.0;
         let (rho, a) = (0.9 * r * t, 40.0 * t);
         cs.push(contact(
-            [centre[0] + rho * a.cos(), centre[1] + rho * a.sin(), centre[2] + 0.3 * rho],
+            [
+                centre[0] + rho * a.cos(),
+                centre[1] + rho * a.sin(),
+                centre[2] + 0.3 * rho,
+            ],
             i % 4 == 0,
             Other::Particle(2),
         ));
     }
     // Outside, all sliding; and walls inside, sliding.
     for i in 0..30 {
-        cs.push(contact([centre[0] + 1.1 * r, centre[1], centre[2] + i as f64 * 1e-6], true, Other::Particle(3)));
+        cs.push(contact(
+            [centre[0] + 1.1 * r, centre[1], centre[2] + i as f64 * 1e-6],
+            true,
+            Other::Particle(3),
+        ));
         cs.push(contact(centre, true, Other::Wall(0)));
     }
     let s = sliding_in_sphere(&cs, centre, r, SlidingCriterion::Flag, false, 10).unwrap();
@@ -168,8 +190,18 @@ fn sliding_fraction_in_a_sphere() {
     let m = mobilised_friction(&f, mu).unwrap();
     assert!((m[0] - 1.0).abs() < 1e-15 && m.len() == 3);
     assert!(matches!(
-        sliding_in_sphere(&cs, centre, r, SlidingCriterion::Coulomb { friction: -1.0 }, false, 1),
-        Err(AnalysisError::OutOfRange { field: "friction", .. })
+        sliding_in_sphere(
+            &cs,
+            centre,
+            r,
+            SlidingCriterion::Coulomb { friction: -1.0 },
+            false,
+            1
+        ),
+        Err(AnalysisError::OutOfRange {
+            field: "friction",
+            ..
+        })
     ));
 }
 
@@ -182,7 +214,11 @@ fn sliding_map_halves() {
     for i in 0..40 {
         for j in 0..40 {
             for k in 0..40 {
-                let p = [(i as f64 + 0.5) * h, (j as f64 + 0.5) * h, (k as f64 + 0.5) * h];
+                let p = [
+                    (i as f64 + 0.5) * h,
+                    (j as f64 + 0.5) * h,
+                    (k as f64 + 0.5) * h,
+                ];
                 if p[0] > 3e-3 && p[1] > 3e-3 {
                     continue;
                 }
@@ -227,7 +263,10 @@ fn sliding_map_halves() {
     };
     assert!(matches!(
         sliding_map(&cs, &boundary, &bad),
-        Err(AnalysisError::OutOfRange { field: "position", .. })
+        Err(AnalysisError::OutOfRange {
+            field: "position",
+            ..
+        })
     ));
     let big = SlidingSpec {
         sphere_radius: 3e-3,
@@ -235,7 +274,10 @@ fn sliding_map_halves() {
     };
     assert!(matches!(
         sliding_map(&cs, &boundary, &big),
-        Err(AnalysisError::OutOfRange { field: "sphere_radius", .. })
+        Err(AnalysisError::OutOfRange {
+            field: "sphere_radius",
+            ..
+        })
     ));
 }
 
@@ -262,7 +304,10 @@ fn contact_fabric_and_coordination() {
     let f = contact_fabric(&cs, false).unwrap();
     assert!((f.eigenvalues[2] - 1.0).abs() < 1e-15 && f.eigenvalues[0].abs() < 1e-15);
     assert!((f.anisotropy - 7.5).abs() < 1e-14);
-    assert!(matches!(contact_fabric(&[], false), Err(AnalysisError::Empty { .. })));
+    assert!(matches!(
+        contact_fabric(&[], false),
+        Err(AnalysisError::Empty { .. })
+    ));
 
     let mut chain = Vec::new();
     for (a, b) in [(1u64, 2u64), (2, 3), (3, 4)] {
@@ -274,5 +319,8 @@ fn contact_fabric_and_coordination() {
     let z = coordination(&chain, 5).unwrap();
     assert!((z.coordination - 1.2).abs() < 1e-15);
     assert_eq!(z.mechanical, Some(2.0));
-    assert_eq!((z.rattlers, z.particle_contacts, z.wall_contacts), (3, 3, 1));
+    assert_eq!(
+        (z.rattlers, z.particle_contacts, z.wall_contacts),
+        (3, 3, 1)
+    );
 }

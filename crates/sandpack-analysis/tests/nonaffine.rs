@@ -84,7 +84,11 @@ fn exact_affine_motion_has_no_fluctuation() {
     let dm = d2min(&f, 3e-4, 2e-4).unwrap();
     let defined: Vec<f64> = dm.d2min.iter().flatten().copied().collect();
     assert!(defined.len() > N / 2);
-    assert!(defined.iter().all(|&d| d < 1e-20), "max {:?}", defined.iter().cloned().fold(0.0, f64::max));
+    assert!(
+        defined.iter().all(|&d| d < 1e-20),
+        "max {:?}",
+        defined.iter().cloned().fold(0.0, f64::max)
+    );
 }
 
 #[test]
@@ -157,7 +161,9 @@ fn slices_and_errors() {
     assert_eq!(slab_indices(&f.affine, Axis::Z, z, 1e-4), want);
     assert_eq!((s.u_axis, s.v_axis), (Axis::X, Axis::Y));
     match f.slice(Axis::Z, 1.0, 1e-4) {
-        Err(AnalysisError::OutOfRange { field, min, max, .. }) => {
+        Err(AnalysisError::OutOfRange {
+            field, min, max, ..
+        }) => {
             assert_eq!(field, "position");
             assert_eq!((min, max), (b1.lo[2], b1.hi[2]));
         }
@@ -165,11 +171,17 @@ fn slices_and_errors() {
     }
     assert!(matches!(
         f.slice(Axis::X, 1e-3, 0.0),
-        Err(AnalysisError::OutOfRange { field: "half_thickness", .. })
+        Err(AnalysisError::OutOfRange {
+            field: "half_thickness",
+            ..
+        })
     ));
     assert!(matches!(
         d2min(&f, -1.0, 1e-4),
-        Err(AnalysisError::OutOfRange { field: "cutoff", .. })
+        Err(AnalysisError::OutOfRange {
+            field: "cutoff",
+            ..
+        })
     ));
     // No common particle.
     let mut other = p1.clone();
@@ -185,6 +197,9 @@ fn slices_and_errors() {
     };
     assert!(matches!(
         displacements_between(&p0, &flat, &p1, &b1),
-        Err(AnalysisError::OutOfRange { field: "boundary.hi", .. })
+        Err(AnalysisError::OutOfRange {
+            field: "boundary.hi",
+            ..
+        })
     ));
 }

@@ -64,7 +64,11 @@ fn simple_cubic_touching() {
         let hi: [f64; 3] =
             std::array::from_fn(|k| lo[k] + a * (1 + (rng.next_u64() % 4) as usize) as f64);
         let p = idx.box_porosity(lo, hi).unwrap();
-        assert!((p.porosity - want).abs() < 1e-12, "{} vs {want}", p.porosity);
+        assert!(
+            (p.porosity - want).abs() < 1e-12,
+            "{} vs {want}",
+            p.porosity
+        );
     }
 }
 
@@ -87,7 +91,11 @@ fn fcc_touching() {
         let hi: [f64; 3] =
             std::array::from_fn(|k| lo[k] + a * (1 + (rng.next_u64() % 3) as usize) as f64);
         let p = idx.box_porosity(lo, hi).unwrap();
-        assert!((p.porosity - want).abs() < 1e-12, "{} vs {want}", p.porosity);
+        assert!(
+            (p.porosity - want).abs() < 1e-12,
+            "{} vs {want}",
+            p.porosity
+        );
     }
 }
 
@@ -106,7 +114,11 @@ fn simple_cubic_overlapping_lens_correction() {
         let hi: [f64; 3] =
             std::array::from_fn(|k| lo[k] + s * (1 + (rng.next_u64() % 4) as usize) as f64);
         let p = idx.box_porosity(lo, hi).unwrap();
-        assert!((p.porosity - want).abs() < 1e-12, "{} vs {want}", p.porosity);
+        assert!(
+            (p.porosity - want).abs() < 1e-12,
+            "{} vs {want}",
+            p.porosity
+        );
         // A box face cuts lenses, so the bound is positive and at least the assignment error
         // (zero here, by periodicity).
         assert!(p.lens_error_bound > 0.0);
@@ -242,6 +254,9 @@ fn bad_input_is_a_typed_error() {
     ));
     assert!(matches!(
         box_porosity(&pack, [0.0; 3], [1.0, -1.0, 1.0]),
-        Err(AnalysisError::OutOfRange { field: "box.hi", .. })
+        Err(AnalysisError::OutOfRange {
+            field: "box.hi",
+            ..
+        })
     ));
 }

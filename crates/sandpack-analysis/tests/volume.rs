@@ -58,8 +58,16 @@ fn exact_cases() {
         }
     }
     assert!(close(at([-BIG, -BIG, 0.0], [BIG; 3]), full / 2.0, tol));
-    assert!(close(at([0.0, -BIG, 0.0], [BIG; 3]), PI * r * r * r / 3.0, tol));
-    assert!(close(at([-BIG, -BIG, 0.0], [0.0, BIG, BIG]), PI * r * r * r / 3.0, tol));
+    assert!(close(
+        at([0.0, -BIG, 0.0], [BIG; 3]),
+        PI * r * r * r / 3.0,
+        tol
+    ));
+    assert!(close(
+        at([-BIG, -BIG, 0.0], [0.0, BIG, BIG]),
+        PI * r * r * r / 3.0,
+        tol
+    ));
     for signs in 0..8 {
         let mut lo = [0.0; 3];
         let mut hi = [0.0; 3];
@@ -70,12 +78,19 @@ fn exact_cases() {
                 lo[k] = -BIG;
             }
         }
-        assert!(close(at(lo, hi), PI * r * r * r / 6.0, tol), "octant {signs}");
+        assert!(
+            close(at(lo, hi), PI * r * r * r / 6.0, tol),
+            "octant {signs}"
+        );
     }
     // A quarter of a cap: the cap z > 0.4 r cut by x > 0 and y > 0.
     let cap = cap_volume(r, 0.6 * r);
     assert!(close(at([0.0, 0.0, 0.4 * r], [BIG; 3]), cap / 4.0, tol));
-    assert!(close(at([-BIG, 0.0, -BIG], [0.0, BIG, -0.4 * r]), cap / 4.0, tol));
+    assert!(close(
+        at([-BIG, 0.0, -BIG], [0.0, BIG, -0.4 * r]),
+        cap / 4.0,
+        tol
+    ));
     // A slab between opposite faces.
     for &h in &[0.05 * r, 0.5 * r, 0.95 * r] {
         let slab = full - 2.0 * cap_volume(r, r - h);
@@ -135,15 +150,29 @@ fn random_boxes_against_monte_carlo() {
                 let lo: [f64; 3] = std::array::from_fn(|k| {
                     c[k] + (3.0 * u01(&mut rng) - 1.5) * r - 0.5 * side(&mut rng, 0.1, 3.0) * r
                 });
-                (lo, std::array::from_fn(|k| lo[k] + side(&mut rng, 0.1, 3.0) * r))
+                (
+                    lo,
+                    std::array::from_fn(|k| lo[k] + side(&mut rng, 0.1, 3.0) * r),
+                )
             }
             // One corner inside the sphere, the box reaching outwards.
             1 => {
-                let p: [f64; 3] =
-                    std::array::from_fn(|k| c[k] + (1.0 * u01(&mut rng) - 0.5) * r);
+                let p: [f64; 3] = std::array::from_fn(|k| c[k] + (1.0 * u01(&mut rng) - 0.5) * r);
                 let s: [f64; 3] = std::array::from_fn(|_| side(&mut rng, 0.8, 2.5) * r);
-                let lo = std::array::from_fn(|k| if (p[k] - c[k]) >= 0.0 { p[k] } else { p[k] - s[k] });
-                let hi = std::array::from_fn(|k| if (p[k] - c[k]) >= 0.0 { p[k] + s[k] } else { p[k] });
+                let lo = std::array::from_fn(|k| {
+                    if (p[k] - c[k]) >= 0.0 {
+                        p[k]
+                    } else {
+                        p[k] - s[k]
+                    }
+                });
+                let hi = std::array::from_fn(|k| {
+                    if (p[k] - c[k]) >= 0.0 {
+                        p[k] + s[k]
+                    } else {
+                        p[k]
+                    }
+                });
                 (lo, hi)
             }
             // A box smaller than the sphere around its middle: several corners inside.
