@@ -17,6 +17,8 @@
 //! positive: if `p` were on the plane of a cavity face, `p` would be strictly inside the
 //! face's circumcircle and so in conflict with the tetrahedron on the other side as well.
 
+use std::collections::HashMap;
+
 use crate::order::{SplitMix64, brio_order};
 use crate::{
     DelaunayError, MAX_COORDINATE, MAX_POINTS, NONE, Tetrahedralization, insphere, orient,
@@ -26,6 +28,8 @@ use crate::{
 const GHOST: u32 = u32::MAX - 1;
 /// Marks a tetrahedron slot that is free for reuse.
 const DEAD: u32 = u32::MAX;
+/// Cavities with more boundary faces than this match their new faces through a hash map.
+const LINEAR_MATCH_MAX: usize = 96;
 /// Tetrahedron ids, ghosts included, must stay below the `NONE` marker.
 const MAX_TETS: usize = (u32::MAX - 1) as usize;
 
@@ -163,6 +167,8 @@ struct Builder {
     boundary: Vec<CavityFace>,
     /// Unmatched faces around the new point: (edge key, tetrahedron, local face).
     pending: Vec<(u64, u32, u8)>,
+    /// The same for large cavities, where a linear search would be quadratic.
+    pending_map: HashMap<u64, (u32, u8)>,
 }
 
 impl Builder {
@@ -179,6 +185,7 @@ impl Builder {
             stack: Vec::new(),
             boundary: Vec::new(),
             pending: Vec::new(),
+            pending_map: HashMap::new(),
         }
     }
 
@@ -339,6 +346,8 @@ impl Builder {
         }
 
         self.pending.clear();
+        self.pending_map.clear();
+        let hashed = self.boundary.len() > LINEAR_MATCH_MAX;
         let mut newest = NONE;
         for bi in 0..self.boundary.len() {
             let f = self.boundary[bi];
@@ -373,12 +382,24 @@ impl Builder {
                 } else {
                     ((y as u64) << 32) | x as u64
                 };
-                if let Some(pos) = self.pending.iter().position(|e| e.0 == key) {
+                let matched = if hashed {
+                    match self.pending_map.remove(&key) {
+                        Some(e) => Some(e),
+                        None => {
+                            self.pending_map.insert(key, (id, j as u8));
+                            None
+                        }
+                    }
+                } else if let Some(pos) = self.pending.iter().position(|e| e.0 == key) {
                     let (_, m, fm) = self.pending.swap_remove(pos);
-                    self.nbr[id as usize][j] = m;
-                    self.nbr[m as usize][fm as usize] = id;
+                    Some((m, fm))
                 } else {
                     self.pending.push((key, id, j as u8));
+                    None
+                };
+                if let Some((m, fm)) = matched {
+                    self.nbr[id as usize][j] = m;
+                    self.nbr[m as usize][fm as usize] = id;
                 }
             }
             if newest == NONE || self.tets[newest as usize][3] == GHOST {

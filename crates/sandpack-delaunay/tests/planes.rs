@@ -1,4 +1,5 @@
-//! Points on a few planes: coplanar hull faces and coplanar interior faces.
+//! Points on a few planes or lines: coplanar hull faces, coplanar interior faces, collinear
+//! points.
 //!
 //! Closed forms:
 //! - Random points strictly inside the unit square at z = 0, the square's corners, and one apex
@@ -10,12 +11,13 @@
 //!   [0,1]² × [0,2], volume 2.
 //! - Points on the six faces of the unit cube plus its corners: every point is on the hull,
 //!   the volume is 1.
-//!
 //! - Points on one line plus two points off it (not coplanar with it): every tet joins a
 //!   segment between consecutive line points to the two off-line points, so there are N − 1.
 //! - The 12 integer points of the circle x² + y² = 25 plus the poles (0, 0, ±5): all 14 are
 //!   co-spherical and 12 coplanar; any triangulation of the bipyramid is Delaunay, and every
 //!   tet must contain a pole.
+//! - M points on each of two skew lines: every segment of one line joined to every segment of
+//!   the other, (M − 1)² tets; the worst case of 3-D Delaunay, with cavities of O(M) tets.
 //!
 //! Volumes to 1e-12 relative (sums of ~10⁴ positive f64 terms).
 
@@ -116,4 +118,17 @@ fn circle_and_poles() {
     let r = tz.validate().unwrap();
     assert_eq!(r.hull_faces, 24);
     assert!(tz.tets.iter().all(|t| t.contains(&12) || t.contains(&13)));
+}
+
+#[test]
+fn two_skew_lines() {
+    let m = 120;
+    let mut p = Vec::new();
+    for i in 0..m {
+        p.push([i as f64 / 8.0, 0.0, 0.0]);
+        p.push([0.0, i as f64 / 8.0, 1.0]);
+    }
+    let tz = tetrahedralize(&p).unwrap();
+    let r = tz.validate().unwrap();
+    assert_eq!(r.tets, (m - 1) * (m - 1));
 }
