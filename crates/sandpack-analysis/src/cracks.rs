@@ -147,7 +147,8 @@ pub fn orientations(cracks: &[&Crack]) -> Vec<Orientation> {
         .collect()
 }
 
-/// A histogram: `counts[i]` counts values in `[edges[i], edges[i+1])`, the last bin closed.
+/// A histogram: `counts[i]` counts values in `[edges[i], edges[i+1])`, the last bin closed
+/// (and narrower when the bin width does not divide the range).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Histogram {
     pub edges: Vec<f64>,

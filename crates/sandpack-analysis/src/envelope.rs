@@ -11,6 +11,12 @@
 //!   `τ_oct = ⅓√((σ₁−σ₂)² + (σ₂−σ₃)² + (σ₃−σ₁)²)` and `σ_m,2 = (σ₁+σ₃)/2` (Mogi 1971; linear
 //!   form of Al-Ajmi & Zimmerman 2005, Int. J. Rock Mech. Min. Sci. 42:431, where
 //!   `a = (2√2/3) c cos φ`, `b = (2√2/3) sin φ`, which recovers Mohr–Coulomb when σ₂ = σ₃).
+//! * Modified Lade (Ewy 1999, SPE J. 4:373): `(I₁″)³/I₃″ = 27 + η` with
+//!   `I₁″ = Σ(σᵢ + S)`, `I₃″ = Π(σᵢ + S)`, `S = c / tan φ`,
+//!   `η = 4 tan²φ (9 − 7 sin φ)/(1 − sin φ)`. For a trial S the best η is the mean of
+//!   `(I₁″)³/I₃″ − 27`; S minimises the scatter of that quantity (a 1-D search: a logarithmic
+//!   scan then golden-section refinement); φ follows from η (η grows with φ) and c = S tan φ.
+//!   Its R² is that of the predicted σ₁ (the criterion solved for σ₁ at each σ₂, σ₃).
 //!
 //! R² is the centred coefficient of determination `1 − SS_res / Σ(y − ȳ)²` for every fit,
 //! including the one through the origin (so it can be negative when a line through the
@@ -215,5 +221,160 @@ pub fn mogi_coulomb(peaks: &[(f64, f64, f64)]) -> Result<MogiCoulomb> {
         line,
         friction_angle_deg: phi,
         cohesion: c,
+    })
+}
+
+/// A modified-Lade fit of true-triaxial peaks.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ModifiedLade {
+    /// `S = c / tan φ`, Pa.
+    pub s: f64,
+    pub eta: f64,
+    pub friction_angle_deg: f64,
+    pub cohesion: f64,
+    /// R² of the σ₁ the criterion predicts against the measured σ₁.
+    pub r_squared: f64,
+    pub points: usize,
+}
+
+fn lade_eta(phi: f64) -> f64 {
+    let t = phi.tan();
+    4.0 * t * t * (9.0 - 7.0 * phi.sin()) / (1.0 - phi.sin())
+}
+
+fn lade_lhs(p: (f64, f64, f64), s: f64) -> f64 {
+    let (a, b, c) = (p.0 + s, p.1 + s, p.2 + s);
+    let i1 = a + b + c;
+    i1 * i1 * i1 / (a * b * c) - 27.0
+}
+
+/// Scatter of `(I₁″)³/I₃″ − 27` about its mean for a trial S, and that mean.
+fn lade_scatter(peaks: &[(f64, f64, f64)], s: f64) -> (f64, f64) {
+    let ys: Vec<f64> = peaks.iter().map(|&p| lade_lhs(p, s)).collect();
+    let m = ys.iter().sum::<f64>() / ys.len() as f64;
+    (
+        ys.iter().map(|y| (y - m) * (y - m)).sum::<f64>() / (m * m).max(1e-300),
+        m,
+    )
+}
+
+/// The σ₁ at which the modified-Lade criterion `(S, η)` is met for given σ₂, σ₃.
+pub fn lade_sigma1(s2: f64, s3: f64, s: f64, eta: f64) -> f64 {
+    let lo0 = s2.max(s3);
+    let f = |s1: f64| lade_lhs((s1, s2, s3), s) - eta;
+    let (mut lo, mut hi) = (lo0, lo0 + (lo0 + s).abs().max(1.0));
+    let mut guard = 0;
+    while f(hi) < 0.0 && guard < 200 {
+        lo = hi;
+        hi = lo0 + 2.0 * (hi - lo0);
+        guard += 1;
+    }
+    for _ in 0..200 {
+        let m = 0.5 * (lo + hi);
+        if f(m) < 0.0 {
+            lo = m
+        } else {
+            hi = m
+        }
+        if hi - lo <= 1e-15 * hi.abs() {
+            break;
+        }
+    }
+    0.5 * (lo + hi)
+}
+
+/// Modified-Lade fit of true-triaxial peaks `(σ₁, σ₂, σ₃)`, compression positive, Pa.
+pub fn modified_lade(peaks: &[(f64, f64, f64)]) -> Result<ModifiedLade> {
+    if peaks.len() < 2 {
+        return Err(AnalysisError::TooFew {
+            what: "true-triaxial peaks",
+            got: peaks.len(),
+            needed: 2,
+        });
+    }
+    let tp = true_triaxial_peaks(peaks)?;
+    let scale = tp.iter().map(|p| p.s1.abs()).fold(0.0, f64::max);
+    if scale == 0.0 {
+        return Err(AnalysisError::Degenerate {
+            what: "true-triaxial peaks",
+            reason: "all stresses are zero",
+        });
+    }
+    // S must keep every σᵢ + S positive.
+    let s_min = tp.iter().map(|p| -p.s3).fold(0.0, f64::max);
+    let pts: Vec<(f64, f64, f64)> = tp.iter().map(|p| (p.s1, p.s2, p.s3)).collect();
+    let cost = |s: f64| lade_scatter(&pts, s).0;
+    let trial = |k: usize| s_min + scale * 10f64.powf(-6.0 + 7.0 * k as f64 / 280.0);
+    let (mut best_k, mut best) = (0, f64::INFINITY);
+    for k in 0..=280 {
+        let c = cost(trial(k));
+        if c < best {
+            best = c;
+            best_k = k;
+        }
+    }
+    let (mut a, mut b) = (
+        if best_k == 0 {
+            s_min
+        } else {
+            trial(best_k - 1)
+        },
+        trial((best_k + 1).min(280)),
+    );
+    let g = 0.5 * (5f64.sqrt() - 1.0);
+    let (mut x1, mut x2) = (b - g * (b - a), a + g * (b - a));
+    let (mut f1, mut f2) = (cost(x1), cost(x2));
+    for _ in 0..200 {
+        if f1 < f2 {
+            b = x2;
+            x2 = x1;
+            f2 = f1;
+            x1 = b - g * (b - a);
+            f1 = cost(x1);
+        } else {
+            a = x1;
+            x1 = x2;
+            f1 = f2;
+            x2 = a + g * (b - a);
+            f2 = cost(x2);
+        }
+        if b - a <= 1e-14 * b.abs().max(1.0) {
+            break;
+        }
+    }
+    let s = 0.5 * (a + b);
+    let eta = lade_scatter(&pts, s).1;
+    if eta.is_nan() || eta <= 0.0 {
+        return Err(AnalysisError::Degenerate {
+            what: "true-triaxial peaks",
+            reason: "no positive modified-Lade eta fits these peaks",
+        });
+    }
+    // η(φ) increases from 0 at φ = 0 to ∞ at 90°.
+    let (mut lo, mut hi) = (0.0, std::f64::consts::FRAC_PI_2 * (1.0 - 1e-12));
+    for _ in 0..200 {
+        let m = 0.5 * (lo + hi);
+        if lade_eta(m) < eta { lo = m } else { hi = m }
+    }
+    let phi = 0.5 * (lo + hi);
+    let pred: Vec<(f64, f64)> = pts
+        .iter()
+        .map(|p| (lade_sigma1(p.1, p.2, s, eta), p.0))
+        .collect();
+    let n = pred.len() as f64;
+    let mean = pred.iter().map(|p| p.1).sum::<f64>() / n;
+    let ss_tot: f64 = pred.iter().map(|p| (p.1 - mean).powi(2)).sum();
+    let ss_res: f64 = pred.iter().map(|p| (p.1 - p.0).powi(2)).sum();
+    Ok(ModifiedLade {
+        s,
+        eta,
+        friction_angle_deg: phi.to_degrees(),
+        cohesion: s * phi.tan(),
+        r_squared: if ss_tot > 0.0 {
+            1.0 - ss_res / ss_tot
+        } else {
+            1.0
+        },
+        points: pts.len(),
     })
 }

@@ -6,7 +6,10 @@
 //!   φ = 30°, c = 1 MPa via σ₁ = 2c cos φ/(1 − sin φ) + σ₃ (1 + sin φ)/(1 − sin φ) (Jaeger,
 //!   Cook & Zimmerman 2007 §4.5) give φ and c back. Mogi–Coulomb: true-triaxial peaks built
 //!   to satisfy τ_oct = a + b σ_m,2 give a, b and R² = 1. Exact data, so round-off
-//!   tolerances (1e-9 relative).
+//!   tolerances (1e-9 relative). Modified Lade (Ewy 1999): peaks built on
+//!   (I₁″)³/I₃″ = 27 + η(φ) with S = c/tan φ give φ and c back within 1e-4 relative (the fit
+//!   is a 1-D search whose cost is flat to second order at the optimum, so S is found to
+//!   about the square root of the round-off of the cost).
 //! - Sliding fraction (physics.md §13.1): 100 contacts inside a measurement sphere of which
 //!   every fourth is at the limit → 0.25 exactly; contacts outside and wall contacts do not
 //!   count; the Coulomb test counts |F_s| = μ F_n (1 − 10⁻⁸) and not 0.99 μ F_n. A map over a
@@ -323,4 +326,29 @@ fn contact_fabric_and_coordination() {
         (z.rattlers, z.particle_contacts, z.wall_contacts),
         (3, 3, 1)
     );
+}
+
+#[test]
+fn modified_lade_recovers_parameters() {
+    let (phi, c) = (30f64.to_radians(), 0.3e6);
+    let s = c / phi.tan();
+    let t = phi.tan();
+    let eta = 4.0 * t * t * (9.0 - 7.0 * phi.sin()) / (1.0 - phi.sin());
+    let mut peaks = Vec::new();
+    for &s3 in &[0.345e6, 1.0e6, 2.0e6] {
+        for &f in &[1.0, 2.0, 3.0] {
+            let s2 = f * s3;
+            peaks.push((lade_sigma1(s2, s3, s, eta), s2, s3));
+        }
+    }
+    let m = modified_lade(&peaks).unwrap();
+    assert!(rel(m.friction_angle_deg, 30.0) < 1e-4, "{m:?}");
+    assert!(rel(m.cohesion, c) < 1e-4, "{m:?}");
+    assert!(m.r_squared > 1.0 - 1e-9);
+    // Strength rises with σ₂ under this criterion too (it is σ₂-dependent).
+    assert!(peaks[1].0 > peaks[0].0);
+    assert!(matches!(
+        modified_lade(&peaks[..1]),
+        Err(AnalysisError::TooFew { .. })
+    ));
 }
