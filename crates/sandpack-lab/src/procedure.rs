@@ -1,0 +1,886 @@
+//! Laboratory procedures as resumable state machines (thesis 2.3.2–2.3.5, appendix A
+//! Djacket.dat / Dtriaxial.dat; physics.md §7–9).
+//!
+//! Every procedure is: **consolidation** — the lateral stresses and the platen stress are
+//! ramped in equal increments (thesis 3,447 Pa per 1000 steps) while the platens servo
+//! (§7), until every component is within a tolerance of its target (thesis 5 %) and the
+//! unbalanced-force ratio is small; that state is the reference for strains — then **shear**:
+//! the platen servo is off and both platens move toward each other at a constant speed
+//! (thesis 0.1 m/s each) to the target axial strain, with the lateral boundary still
+//! stress-controlled. Rows of history go to a [`LabSink`] every `history_interval` steps and
+//! [`Snapshot`]s at chosen axial strains.
+//!
+//! | procedure | geometry | lateral boundary |
+//! |---|---|---|
+//! | oedometer (2.3.2) | cylinder | rigid cylindrical wall, fixed (K₀ from its stress) |
+//! | triaxial (2.3.3) | cylinder | membrane at σ₃ (2.3.5) |
+//! | true triaxial (2.3.4) | cuboid | membrane at σxx, σyy, or servo-controlled walls |
+//!
+//! The whole state ([`Procedure`]: stage, counters, controller state) is serde. All decisions
+//! are made per step from that state and `World::step`, so a run checkpointed (world bytes +
+//! procedure bytes) and resumed gives the same bits as one never stopped.
+
+use glam::DVec3;
+use sandpack_dem::{Controller, DemError, Elasticity, Material, SimParams, Wall, WallShape, World};
+use sandpack_pack::{Boundary, Other, Pack, Snapshot};
+use serde::{Deserialize, Serialize};
+
+use crate::history::{HistoryRow, StageName, inertial_number};
+use crate::membrane::{CorrectionUse, LateralShape, Membrane, MembraneParams, Widths, find_boundary, platen_gap};
+use crate::servo::{ServoParams, ServoWall, set_outward_speed, wall_normal_force, wall_point};
+
+/// Which test.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ProcedureKind {
+    Oedometer,
+    Triaxial,
+    TrueTriaxial,
+}
+
+/// The lateral boundary.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Lateral {
+    /// Boundary forces standing for a flexible membrane (thesis 2.3.5).
+    Membrane,
+    /// Four rigid walls, each servo-controlled to its lateral stress (cuboid only).
+    ServoWalls,
+    /// A fixed rigid cylinder (oedometer).
+    RigidWall,
+}
+
+/// Target stresses, Pa, compression positive.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct StressTarget {
+    pub xx: f64,
+    pub yy: f64,
+    pub zz: f64,
+}
+
+impl StressTarget {
+    pub fn isotropic(p: f64) -> Self {
+        StressTarget { xx: p, yy: p, zz: p }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ConsolidationParams {
+    pub target: StressTarget,
+    /// Stress added to every not-yet-reached component per increment, Pa (thesis 3,447).
+    pub increment: f64,
+    /// Steps per increment (thesis 1000).
+    pub increment_steps: u64,
+    /// Relative tolerance on every component (thesis 0.05).
+    pub tolerance: f64,
+    /// Largest unbalanced-force ratio accepted as equilibrium.
+    pub unbalanced_force: f64,
+    /// Steps between convergence checks once the ramp is complete.
+    pub check_interval: u64,
+    /// Give up after this many consolidation steps.
+    pub max_steps: u64,
+    pub servo: ServoParams,
+}
+
+impl ConsolidationParams {
+    /// Thesis defaults (3,447 Pa per 1000 steps, 5 %, α = 0.7) toward `target`.
+    pub fn thesis(target: StressTarget) -> Self {
+        ConsolidationParams {
+            target,
+            increment: 3447.0,
+            increment_steps: 1000,
+            tolerance: 0.05,
+            unbalanced_force: 0.01,
+            check_interval: 100,
+            max_steps: 5_000_000,
+            servo: ServoParams::default(),
+        }
+    }
+}
+
+/// How the platens move during shear.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub enum Loading {
+    /// Each platen moves at this speed toward the other, m/s (thesis 0.1).
+    PlatenSpeed(f64),
+    /// Axial strain rate `ε̇ = 2v/H₀`, 1/s.
+    StrainRate(f64),
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ShearParams {
+    pub loading: Loading,
+    /// Final axial strain (thesis 0.10).
+    pub axial_strain: f64,
+    /// Safety limit on shear steps.
+    pub max_steps: u64,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct OutputParams {
+    /// Steps between history rows.
+    pub history_interval: u64,
+    /// Axial strains (fractions, increasing) at which a snapshot goes to the sink.
+    pub snapshot_strains: Vec<f64>,
+}
+
+impl Default for OutputParams {
+    fn default() -> Self {
+        OutputParams {
+            history_interval: 100,
+            snapshot_strains: vec![0.02, 0.04, 0.06, 0.08, 0.10],
+        }
+    }
+}
+
+/// Everything a procedure needs, SI.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ProcedureConfig {
+    pub kind: ProcedureKind,
+    pub lateral: Lateral,
+    pub consolidation: ConsolidationParams,
+    pub shear: ShearParams,
+    pub output: OutputParams,
+    pub membrane: MembraneParams,
+}
+
+/// Errors of a procedure.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum LabError {
+    #[error(transparent)]
+    Dem(#[from] DemError),
+    #[error("{field} = {value}: {reason}")]
+    Invalid {
+        field: &'static str,
+        value: String,
+        reason: &'static str,
+    },
+    #[error(
+        "consolidation did not converge in {steps} steps: σzz = {sigma_zz:.4e} Pa (target {target_zz:.4e}), \
+         lateral {lateral:.4e}/{target_lateral:.4e} Pa, unbalanced-force ratio {ubf:.3e} (limit {ubf_limit:.1e}); \
+         raise consolidation.max_steps or the tolerances"
+    )]
+    NotConverged {
+        steps: u64,
+        sigma_zz: f64,
+        target_zz: f64,
+        lateral: f64,
+        target_lateral: f64,
+        ubf: f64,
+        ubf_limit: f64,
+    },
+    #[error("shear reached shear.max_steps = {steps} at axial strain {strain:.4} (target {target:.4})")]
+    ShearStalled { steps: u64, strain: f64, target: f64 },
+}
+
+/// Where each boundary of the specimen lives in `World::walls`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Rig {
+    pub bottom: usize,
+    pub top: usize,
+    pub lateral: LateralRig,
+    pub shape: LateralShape,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub enum LateralRig {
+    Membrane,
+    /// Rigid cylinder wall index.
+    Cylinder { wall: usize },
+    /// Walls facing +x, −x, +y, −y (their normals point −x, +x, −y, +y into the sample).
+    Walls { walls: [usize; 4] },
+}
+
+impl Rig {
+    /// Add the platens (planes touching the lowest and highest particle) and the lateral
+    /// walls the procedure needs around the particles of `world`.
+    pub fn install(world: &mut World, kind: ProcedureKind, lateral: Lateral, elasticity: Elasticity, friction: f64) -> Result<Rig, LabError> {
+        let p = &world.particles;
+        if p.pos.is_empty() {
+            return Err(LabError::Invalid {
+                field: "world.particles",
+                value: "0".into(),
+                reason: "a procedure needs particles",
+            });
+        }
+        let mut lo = DVec3::splat(f64::INFINITY);
+        let mut hi = DVec3::splat(f64::NEG_INFINITY);
+        for (x, r) in p.pos.iter().zip(&p.radius) {
+            lo = lo.min(*x - DVec3::splat(*r));
+            hi = hi.max(*x + DVec3::splat(*r));
+        }
+        let c = 0.5 * (lo + hi);
+        let cylinder = matches!(kind, ProcedureKind::Oedometer | ProcedureKind::Triaxial);
+        let shape = if cylinder { LateralShape::Cylinder { centre: [c.x, c.y] } } else { LateralShape::Cuboid };
+        let ok = match (kind, lateral) {
+            (ProcedureKind::Oedometer, Lateral::RigidWall) => true,
+            (ProcedureKind::Triaxial, Lateral::Membrane) => true,
+            (ProcedureKind::TrueTriaxial, Lateral::Membrane | Lateral::ServoWalls) => true,
+            _ => false,
+        };
+        if !ok {
+            return Err(LabError::Invalid {
+                field: "lateral",
+                value: format!("{lateral:?} for {kind:?}"),
+                reason: "oedometer needs rigid-wall, triaxial membrane, true-triaxial membrane or servo-walls",
+            });
+        }
+        let plane = |point: DVec3, normal: DVec3| Wall::new(WallShape::Plane { point, normal }, elasticity, friction);
+        let bottom = world.add_wall(plane(DVec3::new(c.x, c.y, lo.z), DVec3::Z))?;
+        let top = world.add_wall(plane(DVec3::new(c.x, c.y, hi.z), DVec3::NEG_Z))?;
+        let lateral = match lateral {
+            Lateral::Membrane => LateralRig::Membrane,
+            Lateral::RigidWall => {
+                let p = &world.particles;
+                let rmax = p
+                    .pos
+                    .iter()
+                    .zip(&p.radius)
+                    .map(|(x, r)| ((x.x - c.x).powi(2) + (x.y - c.y).powi(2)).sqrt() + r)
+                    .fold(0.0, f64::max);
+                let wall = world.add_wall(Wall::new(
+                    WallShape::CylinderInside {
+                        centre: c,
+                        axis: DVec3::Z,
+                        radius: rmax,
+                        half_height: 0.5 * (hi.z - lo.z) * 4.0,
+                    },
+                    elasticity,
+                    friction,
+                ))?;
+                LateralRig::Cylinder { wall }
+            }
+            Lateral::ServoWalls => {
+                let px = world.add_wall(plane(DVec3::new(hi.x, c.y, c.z), DVec3::NEG_X))?;
+                let mx = world.add_wall(plane(DVec3::new(lo.x, c.y, c.z), DVec3::X))?;
+                let py = world.add_wall(plane(DVec3::new(c.x, hi.y, c.z), DVec3::NEG_Y))?;
+                let my = world.add_wall(plane(DVec3::new(c.x, lo.y, c.z), DVec3::Y))?;
+                LateralRig::Walls { walls: [px, mx, py, my] }
+            }
+        };
+        Ok(Rig { bottom, top, lateral, shape })
+    }
+}
+
+/// A new world holding the spheres of `pack` (one material), without walls.
+pub fn world_from_pack(pack: &Pack, params: SimParams, material: Material) -> Result<World, LabError> {
+    let mut w = World::new(params)?;
+    let m = w.add_material(material)?;
+    for (c, &r) in pack.centres.iter().zip(&pack.radii) {
+        w.add_particle(DVec3::from_array(*c), r, m)?;
+    }
+    Ok(w)
+}
+
+/// Where a procedure's output goes. The procedure never touches files.
+pub trait LabSink {
+    fn history(&mut self, row: &HistoryRow);
+    /// A snapshot at `snapshot.axial_strain`, with the world's checkpoint bytes so the state
+    /// can be restored later.
+    fn snapshot(&mut self, snapshot: Snapshot, checkpoint: Vec<u8>);
+}
+
+/// A sink that keeps everything in memory (tests, small studies).
+#[derive(Debug, Default, Clone)]
+pub struct MemorySink {
+    pub rows: Vec<HistoryRow>,
+    pub snapshots: Vec<Snapshot>,
+    /// Keep the checkpoint bytes too (off by default: they are large).
+    pub keep_checkpoints: bool,
+    pub checkpoints: Vec<Vec<u8>>,
+}
+
+impl LabSink for MemorySink {
+    fn history(&mut self, row: &HistoryRow) {
+        self.rows.push(row.clone());
+    }
+    fn snapshot(&mut self, snapshot: Snapshot, checkpoint: Vec<u8>) {
+        self.snapshots.push(snapshot);
+        if self.keep_checkpoints {
+            self.checkpoints.push(checkpoint);
+        }
+    }
+}
+
+/// What [`Procedure::advance`] stopped at.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Progress {
+    /// The step budget of this call is used up.
+    Running,
+    /// Consolidation just converged; the reference state is set. The caller may act on the
+    /// world (e.g. install bonds) before the next call starts the shear stage.
+    Consolidated,
+    Done,
+}
+
+/// The stage of a procedure.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Stage {
+    Consolidation,
+    /// Consolidated; shear starts at the next `advance`.
+    Consolidated,
+    Shear,
+    Done,
+}
+
+/// Geometry of a reference state.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Reference {
+    pub step: u64,
+    pub height: f64,
+    pub width: [f64; 2],
+    pub volume: f64,
+}
+
+/// Current lateral geometry and stresses.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+pub struct Measure {
+    pub height: f64,
+    pub width: [f64; 2],
+    pub volume: f64,
+    pub cross_section: f64,
+    /// Platen stresses (bottom, top), Pa.
+    pub platens: [f64; 2],
+    /// Lateral stress at the boundary along x and y, Pa.
+    pub lateral: [f64; 2],
+    /// Box around the specimen.
+    pub lo: [f64; 3],
+    pub hi: [f64; 3],
+}
+
+/// A laboratory procedure in progress. Serde: checkpoint it with the world.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Procedure {
+    pub config: ProcedureConfig,
+    pub rig: Rig,
+    pub stage: Stage,
+    membrane: Option<Membrane>,
+    servo_on: bool,
+    platen_target: f64,
+    lateral_target: [f64; 2],
+    /// Increments applied so far.
+    ramp: u64,
+    ramp_done: bool,
+    stage_start: u64,
+    initial: Reference,
+    reference: Option<Reference>,
+    next_snapshot: usize,
+    r_max: f64,
+    mean_diameter: f64,
+    solid_volume: f64,
+    /// Mass density the engine integrates with (scaled), kg/m³.
+    density: f64,
+    platen_speed: f64,
+}
+
+/// The per-step controller of a procedure: membrane forces, platen servo, lateral servo walls.
+struct LabControl<'a> {
+    membrane: Option<&'a mut Membrane>,
+    rig: Rig,
+    servo_on: bool,
+    platen_target: f64,
+    lateral_target: [f64; 2],
+    servo: ServoParams,
+    r_area: f64,
+}
+
+impl Controller for LabControl<'_> {
+    fn after_forces(&mut self, world: &mut World) {
+        let mut area = self.r_area;
+        if let Some(m) = self.membrane.as_deref_mut() {
+            m.after_forces(world);
+            area = m.widths().cross_section(m.shape);
+        }
+        let h = platen_gap(world, [self.rig.bottom, self.rig.top]);
+        let dt = world.dt;
+        if let LateralRig::Walls { walls } = self.rig.lateral {
+            let wx = wall_x(world, walls[0]) - wall_x(world, walls[1]);
+            let wy = wall_y(world, walls[2]) - wall_y(world, walls[3]);
+            area = wx * wy;
+            for (k, &w) in walls.iter().enumerate() {
+                let (target, a) = if k < 2 { (self.lateral_target[0], wy * h) } else { (self.lateral_target[1], wx * h) };
+                ServoWall { wall: w, target }.update(&mut world.walls, a, dt, &self.servo);
+            }
+        }
+        if self.servo_on {
+            for w in [self.rig.bottom, self.rig.top] {
+                ServoWall { wall: w, target: self.platen_target }.update(&mut world.walls, area, dt, &self.servo);
+            }
+        }
+    }
+}
+
+fn wall_x(world: &World, i: usize) -> f64 {
+    wall_point(&world.walls[i]).map(|p| p.x).unwrap_or(0.0)
+}
+fn wall_y(world: &World, i: usize) -> f64 {
+    wall_point(&world.walls[i]).map(|p| p.y).unwrap_or(0.0)
+}
+
+impl Procedure {
+    /// Start a procedure on `world`, whose boundaries are `rig` (see [`Rig::install`]).
+    pub fn new(config: ProcedureConfig, world: &World, rig: Rig) -> Result<Procedure, LabError> {
+        let p = &world.particles;
+        let n = p.radius.len();
+        if n == 0 {
+            return Err(LabError::Invalid {
+                field: "world.particles",
+                value: "0".into(),
+                reason: "a procedure needs particles",
+            });
+        }
+        for (f, v) in [("shear.axial_strain", config.shear.axial_strain), ("consolidation.increment", config.consolidation.increment)] {
+            if !(v > 0.0) || !v.is_finite() {
+                return Err(LabError::Invalid {
+                    field: f,
+                    value: v.to_string(),
+                    reason: "must be > 0",
+                });
+            }
+        }
+        if config.shear.axial_strain > 0.5 {
+            return Err(LabError::Invalid {
+                field: "shear.axial_strain",
+                value: config.shear.axial_strain.to_string(),
+                reason: "must be at most 0.5",
+            });
+        }
+        let t = config.consolidation.target;
+        if !(t.xx > 0.0 && t.yy > 0.0 && t.zz > 0.0) {
+            return Err(LabError::Invalid {
+                field: "consolidation.target",
+                value: format!("{t:?}"),
+                reason: "every component must be > 0",
+            });
+        }
+        let r_max = p.radius.iter().copied().fold(0.0, f64::max);
+        let mean_diameter = 2.0 * p.radius.iter().sum::<f64>() / n as f64;
+        let vol: f64 = p.radius.iter().map(|r| 4.0 / 3.0 * std::f64::consts::PI * r.powi(3)).sum();
+        let mass: f64 = p.mass.iter().sum();
+        let membrane = match rig.lateral {
+            LateralRig::Membrane => Some(Membrane::new(config.membrane.clone(), rig.shape, [0.0, 0.0], [rig.bottom, rig.top], r_max)),
+            _ => None,
+        };
+        let mut proc = Procedure {
+            config,
+            rig,
+            stage: Stage::Consolidation,
+            membrane,
+            servo_on: true,
+            platen_target: 0.0,
+            lateral_target: [0.0; 2],
+            ramp: 0,
+            ramp_done: false,
+            stage_start: world.step,
+            initial: Reference {
+                step: world.step,
+                height: 0.0,
+                width: [0.0; 2],
+                volume: 0.0,
+            },
+            reference: None,
+            next_snapshot: 0,
+            r_max,
+            mean_diameter,
+            solid_volume: vol,
+            density: mass / vol,
+            platen_speed: 0.0,
+        };
+        let m = proc.measure(world);
+        proc.initial = Reference {
+            step: world.step,
+            height: m.height,
+            width: m.width,
+            volume: m.volume,
+        };
+        proc.apply_ramp();
+        Ok(proc)
+    }
+
+    /// Serialise the state (postcard) for a checkpoint beside the world's bytes.
+    pub fn to_bytes(&self) -> Vec<u8> {
+        postcard::to_allocvec(self).expect("procedure state serialises")
+    }
+
+    pub fn from_bytes(bytes: &[u8]) -> Result<Procedure, LabError> {
+        postcard::from_bytes(bytes).map_err(|e| LabError::Invalid {
+            field: "procedure checkpoint",
+            value: e.to_string(),
+            reason: "unreadable",
+        })
+    }
+
+    /// The strain reference (end of consolidation), once reached.
+    pub fn reference(&self) -> Option<Reference> {
+        self.reference
+    }
+
+    /// The membrane controller, if the lateral boundary is a membrane.
+    pub fn membrane(&self) -> Option<&Membrane> {
+        self.membrane.as_ref()
+    }
+
+    fn apply_ramp(&mut self) {
+        let c = &self.config.consolidation;
+        let k = (self.ramp + 1) as f64 * c.increment;
+        let t = c.target;
+        self.platen_target = k.min(t.zz);
+        self.lateral_target = [k.min(t.xx), k.min(t.yy)];
+        self.ramp_done = k >= t.xx.max(t.yy).max(t.zz);
+        if let Some(m) = &mut self.membrane {
+            m.pressure = self.lateral_target;
+        }
+    }
+
+    /// Current geometry and boundary stresses.
+    pub fn measure(&self, world: &World) -> Measure {
+        let walls = &world.walls;
+        let zb = wall_point(&walls[self.rig.bottom]).map(|p| p.z).unwrap_or(0.0);
+        let zt = wall_point(&walls[self.rig.top]).map(|p| p.z).unwrap_or(0.0);
+        let height = zt - zb;
+        let mut m = Measure {
+            height,
+            ..Measure::default()
+        };
+        match self.rig.lateral {
+            LateralRig::Walls { walls: w } => {
+                let (xp, xm, yp, ym) = (wall_x(world, w[0]), wall_x(world, w[1]), wall_y(world, w[2]), wall_y(world, w[3]));
+                m.width = [xp - xm, yp - ym];
+                let ax = m.width[1] * height;
+                let ay = m.width[0] * height;
+                let fx = 0.5 * (wall_normal_force(&walls[w[0]]) + wall_normal_force(&walls[w[1]]));
+                let fy = 0.5 * (wall_normal_force(&walls[w[2]]) + wall_normal_force(&walls[w[3]]));
+                m.lateral = [fx / ax, fy / ay];
+                m.lo = [xm, ym, zb];
+                m.hi = [xp, yp, zt];
+            }
+            _ => {
+                let widths: Widths = match &self.membrane {
+                    Some(mem) if mem.members().len() > 0 => mem.widths(),
+                    _ => find_boundary(&world.particles.pos, &world.particles.radius, self.rig.shape, self.config.membrane.thickness_factor * self.r_max).1,
+                };
+                m.width = widths.width;
+                match self.rig.shape {
+                    LateralShape::Cylinder { centre } => {
+                        let r = widths.radius;
+                        m.lo = [centre[0] - r, centre[1] - r, zb];
+                        m.hi = [centre[0] + r, centre[1] + r, zt];
+                    }
+                    LateralShape::Cuboid => {
+                        m.lo = [widths.faces[1], widths.faces[3], zb];
+                        m.hi = [widths.faces[0], widths.faces[2], zt];
+                    }
+                }
+                match (&self.membrane, self.rig.lateral) {
+                    (Some(mem), _) => {
+                        let s = mem.imposed_stress();
+                        m.lateral = match self.rig.shape {
+                            LateralShape::Cylinder { .. } => [s[0], s[0]],
+                            LateralShape::Cuboid => [0.5 * (s[0] + s[1]), 0.5 * (s[2] + s[3])],
+                        };
+                    }
+                    (None, LateralRig::Cylinder { wall }) => {
+                        let rw = match walls[wall].shape {
+                            WallShape::CylinderInside { radius, .. } => radius,
+                            _ => 0.0,
+                        };
+                        let fsum: f64 = world
+                            .contact_records()
+                            .iter()
+                            .filter(|c| c.b == Other::Wall(wall as u32))
+                            .map(|c| c.normal_force)
+                            .sum();
+                        let s = fsum / (2.0 * std::f64::consts::PI * rw * height);
+                        m.lateral = [s, s];
+                    }
+                    _ => {}
+                }
+            }
+        }
+        m.cross_section = match self.rig.shape {
+            LateralShape::Cylinder { .. } => std::f64::consts::PI * m.width[0] * m.width[0] / 4.0,
+            LateralShape::Cuboid => m.width[0] * m.width[1],
+        };
+        if let LateralRig::Cylinder { wall } = self.rig.lateral
+            && let WallShape::CylinderInside { radius, .. } = walls[wall].shape
+        {
+            // The platens press on the whole cell.
+            m.cross_section = std::f64::consts::PI * radius * radius;
+        }
+        m.volume = m.cross_section * height;
+        m.platens = [wall_normal_force(&walls[self.rig.bottom]) / m.cross_section, wall_normal_force(&walls[self.rig.top]) / m.cross_section];
+        m
+    }
+
+    fn control_area(&self, world: &World) -> f64 {
+        match self.rig.lateral {
+            LateralRig::Cylinder { wall } => match world.walls[wall].shape {
+                WallShape::CylinderInside { radius, .. } => std::f64::consts::PI * radius * radius,
+                _ => 0.0,
+            },
+            _ => self.initial.volume / self.initial.height.max(f64::MIN_POSITIVE),
+        }
+    }
+
+    /// Axial strain relative to `r` (compression positive).
+    fn strain_from(r: &Reference, height: f64) -> f64 {
+        (r.height - height) / r.height
+    }
+
+    /// Run at most `max_steps` steps. `extra` controllers (e.g. spin curbing) run after the
+    /// procedure's own in every step; they must be checkpointed by the caller.
+    pub fn advance(&mut self, world: &mut World, max_steps: u64, extra: &mut [&mut dyn Controller], sink: &mut dyn LabSink) -> Result<Progress, LabError> {
+        if self.stage == Stage::Consolidated {
+            self.start_shear(world);
+        }
+        for _ in 0..max_steps {
+            match self.stage {
+                Stage::Done => return Ok(Progress::Done),
+                Stage::Consolidated => return Ok(Progress::Consolidated),
+                _ => {}
+            }
+            // The membrane correction follows the strain from the start, as the thesis's
+            // `membrane_forces` (zdif/height) does.
+            let h = platen_gap(world, [self.rig.bottom, self.rig.top]);
+            let eps_total = Self::strain_from(&self.initial, h);
+            if let Some(m) = &mut self.membrane {
+                m.axial_strain = eps_total;
+            }
+            let r_area = self.control_area(world);
+            {
+                let mut ctl = LabControl {
+                    membrane: self.membrane.as_mut(),
+                    rig: self.rig,
+                    servo_on: self.servo_on,
+                    platen_target: self.platen_target,
+                    lateral_target: self.lateral_target,
+                    servo: self.config.consolidation.servo,
+                    r_area,
+                };
+                let mut list: Vec<&mut dyn Controller> = Vec::with_capacity(1 + extra.len());
+                list.push(&mut ctl);
+                for e in extra.iter_mut() {
+                    list.push(&mut **e);
+                }
+                world.step(&mut list)?;
+            }
+            let step = world.step;
+            if step.is_multiple_of(self.config.output.history_interval) {
+                let row = self.history_row(world);
+                sink.history(&row);
+            }
+            match self.stage {
+                Stage::Consolidation => {
+                    if let Some(p) = self.consolidation_step(world)? {
+                        return Ok(p);
+                    }
+                }
+                Stage::Shear => {
+                    if let Some(p) = self.shear_step(world, sink)? {
+                        return Ok(p);
+                    }
+                }
+                _ => {}
+            }
+        }
+        Ok(match self.stage {
+            Stage::Done => Progress::Done,
+            Stage::Consolidated => Progress::Consolidated,
+            _ => Progress::Running,
+        })
+    }
+
+    fn consolidation_step(&mut self, world: &mut World) -> Result<Option<Progress>, LabError> {
+        let c = self.config.consolidation;
+        let elapsed = world.step - self.stage_start;
+        if !self.ramp_done {
+            if elapsed.is_multiple_of(c.increment_steps) {
+                self.ramp += 1;
+                self.apply_ramp();
+            }
+        } else if elapsed.is_multiple_of(c.check_interval) {
+            let m = self.measure(world);
+            let szz = 0.5 * (m.platens[0] + m.platens[1]);
+            let ok_z = ((szz - c.target.zz) / c.target.zz).abs() < c.tolerance;
+            let ok_lat = match self.rig.lateral {
+                LateralRig::Walls { .. } => ((m.lateral[0] - c.target.xx) / c.target.xx).abs() < c.tolerance && ((m.lateral[1] - c.target.yy) / c.target.yy).abs() < c.tolerance,
+                // The membrane applies its pressure by construction; the rigid wall is not controlled.
+                _ => true,
+            };
+            let ubf = world.unbalanced_force_ratio();
+            if ok_z && ok_lat && ubf < c.unbalanced_force {
+                self.reference = Some(Reference {
+                    step: world.step,
+                    height: m.height,
+                    width: m.width,
+                    volume: m.volume,
+                });
+                self.stage = Stage::Consolidated;
+                self.servo_on = false;
+                for w in [self.rig.bottom, self.rig.top] {
+                    world.walls[w].velocity = DVec3::ZERO;
+                }
+                return Ok(Some(Progress::Consolidated));
+            }
+        }
+        if elapsed >= c.max_steps {
+            let m = self.measure(world);
+            return Err(LabError::NotConverged {
+                steps: elapsed,
+                sigma_zz: 0.5 * (m.platens[0] + m.platens[1]),
+                target_zz: c.target.zz,
+                lateral: m.lateral[0],
+                target_lateral: c.target.xx,
+                ubf: world.unbalanced_force_ratio(),
+                ubf_limit: c.unbalanced_force,
+            });
+        }
+        Ok(None)
+    }
+
+    fn start_shear(&mut self, world: &mut World) {
+        let r = self.reference.expect("consolidated implies a reference");
+        self.stage = Stage::Shear;
+        self.stage_start = world.step;
+        self.servo_on = false;
+        self.platen_speed = match self.config.shear.loading {
+            Loading::PlatenSpeed(v) => v,
+            Loading::StrainRate(e) => e * r.height / 2.0,
+        };
+        set_outward_speed(&mut world.walls[self.rig.bottom], -self.platen_speed);
+        set_outward_speed(&mut world.walls[self.rig.top], -self.platen_speed);
+    }
+
+    fn shear_step(&mut self, world: &mut World, sink: &mut dyn LabSink) -> Result<Option<Progress>, LabError> {
+        let r = self.reference.expect("shear implies a reference");
+        let h = platen_gap(world, [self.rig.bottom, self.rig.top]);
+        let eps = Self::strain_from(&r, h);
+        world.axial_strain_tag = Some(eps);
+        let snaps = &self.config.output.snapshot_strains;
+        while self.next_snapshot < snaps.len() && eps >= snaps[self.next_snapshot] - 1e-12 {
+            let snap = self.snapshot(world, eps);
+            sink.snapshot(snap, world.to_checkpoint());
+            self.next_snapshot += 1;
+        }
+        if eps >= self.config.shear.axial_strain - 1e-12 {
+            for w in [self.rig.bottom, self.rig.top] {
+                world.walls[w].velocity = DVec3::ZERO;
+            }
+            if !world.step.is_multiple_of(self.config.output.history_interval) {
+                let row = self.history_row(world);
+                sink.history(&row);
+            }
+            self.stage = Stage::Done;
+            return Ok(Some(Progress::Done));
+        }
+        let elapsed = world.step - self.stage_start;
+        if elapsed >= self.config.shear.max_steps {
+            return Err(LabError::ShearStalled {
+                steps: elapsed,
+                strain: eps,
+                target: self.config.shear.axial_strain,
+            });
+        }
+        Ok(None)
+    }
+
+    /// A snapshot of the current state.
+    pub fn snapshot(&self, world: &World, axial_strain: f64) -> Snapshot {
+        let m = self.measure(world);
+        Snapshot {
+            step: world.step,
+            time: world.time,
+            axial_strain,
+            pack: world.to_pack(),
+            contacts: world.contact_records(),
+            boundary: Boundary { lo: m.lo, hi: m.hi },
+        }
+    }
+
+    /// Love–Weber stress of the interior: the specimen shrunk by two maximum radii on every
+    /// side (physics.md §9.1), Pa, compression positive.
+    pub fn interior_stress(&self, world: &World, m: &Measure) -> [[f64; 3]; 3] {
+        let t = 2.0 * self.r_max;
+        let (zlo, zhi) = (m.lo[2] + t, m.hi[2] - t);
+        let hz = (zhi - zlo).max(0.0);
+        match self.rig.shape {
+            LateralShape::Cylinder { centre } => {
+                let r = (0.5 * m.width[0] - t).max(0.0);
+                let inside = move |x: DVec3| x.z > zlo && x.z < zhi && (x.x - centre[0]).powi(2) + (x.y - centre[1]).powi(2) < r * r;
+                world.stress_tensor(&inside, std::f64::consts::PI * r * r * hz)
+            }
+            LateralShape::Cuboid => {
+                let (xl, xh, yl, yh) = (m.lo[0] + t, m.hi[0] - t, m.lo[1] + t, m.hi[1] - t);
+                let inside = move |x: DVec3| x.z > zlo && x.z < zhi && x.x > xl && x.x < xh && x.y > yl && x.y < yh;
+                world.stress_tensor(&inside, (xh - xl).max(0.0) * (yh - yl).max(0.0) * hz)
+            }
+        }
+    }
+
+    /// A history row for the current state.
+    pub fn history_row(&self, world: &World) -> HistoryRow {
+        let m = self.measure(world);
+        let r = self.reference.unwrap_or(self.initial);
+        let eps_a = Self::strain_from(&r, m.height);
+        let exx = (r.width[0] - m.width[0]) / r.width[0];
+        let eyy = (r.width[1] - m.width[1]) / r.width[1];
+        let ev = (r.volume - m.volume) / r.volume;
+        let szz = 0.5 * (m.platens[0] + m.platens[1]);
+        let (sxa, sya) = match (&self.membrane, self.rig.lateral) {
+            (Some(mem), _) => {
+                let q = mem.requested_stress();
+                match self.rig.shape {
+                    LateralShape::Cylinder { .. } => (q[0], q[0]),
+                    LateralShape::Cuboid => (q[0], q[2]),
+                }
+            }
+            (None, LateralRig::Walls { .. }) => (self.lateral_target[0], self.lateral_target[1]),
+            // Rigid wall: the lateral stress is whatever the wall carries.
+            _ => (m.lateral[0], m.lateral[1]),
+        };
+        let sigma_bp = self.membrane.as_ref().map(|x| x.correction_stress()).unwrap_or(0.0);
+        let sub = match (&self.membrane, self.config.membrane.correction_use) {
+            (Some(_), CorrectionUse::DeviatorSubtraction) => sigma_bp,
+            _ => 0.0,
+        };
+        let interior = self.interior_stress(world, &m);
+        let mean = (szz + sxa + sya) / 3.0;
+        let (intact, bt, bs) = world.bond_counts();
+        let intact = intact as u64;
+        let vz = (world.walls[self.rig.top].velocity.z - world.walls[self.rig.bottom].velocity.z).abs();
+        let rate = if m.height > 0.0 { vz / m.height } else { 0.0 };
+        HistoryRow {
+            stage: match self.stage {
+                Stage::Consolidation | Stage::Consolidated => StageName::Consolidation,
+                Stage::Shear => StageName::Shear,
+                Stage::Done => StageName::Done,
+            },
+            step: world.step,
+            time: world.time,
+            axial_strain: eps_a,
+            strain_xx: exx,
+            strain_yy: eyy,
+            volumetric_strain: ev,
+            sigma_zz_platens: szz,
+            sigma_xx_applied: sxa,
+            sigma_yy_applied: sya,
+            sigma_xx_boundary: m.lateral[0],
+            sigma_yy_boundary: m.lateral[1],
+            sigma_xx_interior: interior[0][0],
+            sigma_yy_interior: interior[1][1],
+            sigma_zz_interior: interior[2][2],
+            deviatoric_stress: szz - 0.5 * (sxa + sya) - sub,
+            mean_stress: mean,
+            membrane_stress: sigma_bp,
+            porosity: 1.0 - self.solid_volume / m.volume,
+            coordination_number: world.coordination_number(),
+            sliding_fraction: world.sliding_fraction(),
+            bonds_intact: intact,
+            bonds_broken_tensile: bt,
+            bonds_broken_shear: bs,
+            inertial_number: inertial_number(rate, self.mean_diameter, self.density, mean),
+            unbalanced_force_ratio: world.unbalanced_force_ratio(),
+            kinetic_energy: world.kinetic_energy(),
+        }
+    }
+}

@@ -1,0 +1,143 @@
+//! Experiment files: the shipped examples resolve, and bad files are refused with a message
+//! that names the key, the value and what is allowed.
+//!
+//! Closed forms: unit conversions (50 psi = 344,737.86 Pa, 0.45 in = 11.43 mm); the thesis's
+//! Medium Ottawa specimen (0.30 × 0.45 in, porosity 0.40) holds about 16,850 grains (thesis
+//! Table 2.1); tolerance 1 % because the table rounds its bin volumes.
+
+use sandpack_lab::experiment::{Experiment, ExperimentError};
+use sandpack_lab::membrane::MembraneScheme;
+use sandpack_lab::procedure::{Lateral, Loading, ProcedureKind};
+
+fn examples() -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples")
+}
+
+const MINIMAL: &str = r#"
+procedure = "triaxial"
+[specimen]
+geometry = { shape = "cylinder", diameter = "0.30 in", height = "0.45 in" }
+porosity = 0.40
+distribution = "medium-ottawa"
+[material]
+contact = "hertz-mindlin"
+shear_modulus = "30 GPa"
+poisson = 0.064
+density = "2650 kg/m3"
+friction = 0.75
+wall_friction = 0.25
+[consolidation]
+confining = "50 psi"
+[shear]
+rate = "0.1 m/s"
+axial_strain = "10 %"
+"#;
+
+fn err(text: &str) -> String {
+    match Experiment::from_toml(text) {
+        Ok(_) => panic!("accepted a bad file:\n{text}"),
+        Err(e) => e.to_string(),
+    }
+}
+
+#[test]
+fn shipped_examples_resolve() {
+    let mut n = 0;
+    for entry in std::fs::read_dir(examples()).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|e| e == "toml") {
+            let text = std::fs::read_to_string(&path).unwrap();
+            let e = Experiment::from_toml(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            assert!(!e.summary().is_empty());
+            n += 1;
+        }
+    }
+    assert!(n >= 5, "expected the five shipped examples, found {n}");
+}
+
+#[test]
+fn minimal_file_gets_thesis_defaults_in_si() {
+    let e = Experiment::from_toml(MINIMAL).unwrap();
+    let c = &e.procedure.consolidation;
+    assert!((c.target.xx - 344_737.86).abs() < 0.01);
+    assert_eq!(c.target.xx, c.target.zz);
+    assert_eq!(c.increment, 3447.0);
+    assert_eq!(c.increment_steps, 1000);
+    assert_eq!(c.tolerance, 0.05);
+    assert_eq!(e.procedure.kind, ProcedureKind::Triaxial);
+    assert_eq!(e.procedure.lateral, Lateral::Membrane);
+    assert_eq!(e.procedure.membrane.scheme, MembraneScheme::Scaled);
+    assert_eq!(e.procedure.shear.loading, Loading::PlatenSpeed(0.1));
+    assert!((e.procedure.shear.axial_strain - 0.1).abs() < 1e-15);
+    assert_eq!(e.procedure.output.snapshot_strains, vec![0.02, 0.04, 0.06, 0.08, 0.10]);
+    let n = e.particle_estimate();
+    assert!((n - 16_852.0).abs() < 0.01 * 16_852.0, "{n}");
+    let (steps_ramp, _) = e.expected_steps();
+    assert_eq!(steps_ramp, 101 * 1000);
+}
+
+#[test]
+fn strain_rate_is_accepted() {
+    let e = Experiment::from_toml(&MINIMAL.replace("\"0.1 m/s\"", "\"0.5 /s\"")).unwrap();
+    assert_eq!(e.procedure.shear.loading, Loading::StrainRate(0.5));
+    assert!((e.platen_speed() - 0.5 * 0.01143 / 2.0).abs() < 1e-12);
+}
+
+#[test]
+fn unknown_key_is_named() {
+    let m = err(&MINIMAL.replace("friction = 0.75", "friction = 0.75\nfrictoin = 0.5"));
+    assert!(m.contains("frictoin"), "{m}");
+}
+
+#[test]
+fn missing_field_is_named() {
+    let m = err(&MINIMAL.replace("density = \"2650 kg/m3\"\n", ""));
+    assert!(m.contains("density"), "{m}");
+}
+
+#[test]
+fn misspelt_unit_lists_the_allowed_units() {
+    let m = err(&MINIMAL.replace("\"50 psi\"", "\"50 psu\""));
+    assert!(m.contains("consolidation.confining") && m.contains("psu") && m.contains("psi") && m.contains("kPa"), "{m}");
+}
+
+#[test]
+fn negative_pressure_is_refused() {
+    let m = err(&MINIMAL.replace("\"50 psi\"", "\"-50 psi\""));
+    assert!(m.contains("consolidation.confining") && m.contains("out of range") && m.contains("> 0"), "{m}");
+}
+
+#[test]
+fn strain_target_above_half_is_refused() {
+    let m = err(&MINIMAL.replace("\"10 %\"", "\"60 %\""));
+    assert!(m.contains("shear.axial_strain") && m.contains("60 %") && m.contains("0.5"), "{m}");
+}
+
+#[test]
+fn unknown_choice_lists_the_choices() {
+    let m = err(&MINIMAL.replace("procedure = \"triaxial\"", "procedure = \"triax\""));
+    assert!(m.contains("triax") && m.contains("true-triaxial") && m.contains("oedometer"), "{m}");
+}
+
+#[test]
+fn dimensional_number_without_unit_is_refused() {
+    let m = err(&MINIMAL.replace("\"30 GPa\"", "30e9"));
+    assert!(m.contains("material.shear_modulus") && m.contains("needs a unit"), "{m}");
+}
+
+#[test]
+fn anisotropic_cylinder_and_wrong_lateral_are_refused() {
+    let m = err(&MINIMAL.replace("confining = \"50 psi\"", "confining = \"50 psi\"\nsigma_yy = \"150 psi\""));
+    assert!(m.contains("sigma_yy"), "{m}");
+    let m = err(&MINIMAL.replace("procedure = \"triaxial\"", "procedure = \"triaxial\"\nlateral = \"servo-walls\""));
+    assert!(m.contains("lateral"), "{m}");
+}
+
+#[test]
+fn errors_are_typed() {
+    assert!(matches!(Experiment::from_toml("procedure = 3"), Err(ExperimentError::Syntax(_))));
+    assert!(matches!(
+        Experiment::from_toml(&MINIMAL.replace("porosity = 0.40", "porosity = 0.9")),
+        Err(ExperimentError::Invalid { key, .. }) if key == "specimen.porosity"
+    ));
+}
