@@ -19,7 +19,14 @@ pub struct BenchReport {
     pub contacts_per_sphere: f64,
     /// z force the particles exert on the top wall at the end, N.
     pub top_wall_force_z: f64,
+    /// Translational + rotational kinetic energy at the end, J.
     pub kinetic_energy: f64,
+    /// Translational kinetic energy only, J.
+    pub translational_kinetic_energy: f64,
+    /// CPU seconds of the process during stepping (all threads), when the OS reports it.
+    pub cpu_seconds: Option<f64>,
+    /// Wall-clock seconds per stage: rebuild, contacts, gather, integrate.
+    pub stages: crate::world::StageTimes,
     /// Engine storage estimate, bytes per particle.
     pub bytes_per_particle: f64,
     pub rebuilds: u64,
@@ -82,9 +89,11 @@ pub const TOP_WALL: usize = 5;
 /// Run the benchmark and report (stepping time only).
 pub fn seed_benchmark(pack: &sandpack_pack::Pack, threads: usize, steps: u64) -> BenchReport {
     let mut w = benchmark_world(pack, threads);
+    let c0 = process_cpu_seconds();
     let t0 = std::time::Instant::now();
     let ok = w.run(steps, &mut []);
     let seconds = t0.elapsed().as_secs_f64();
+    let c1 = process_cpu_seconds();
     let n = w.particles.len();
     BenchReport {
         threads,
@@ -95,7 +104,25 @@ pub fn seed_benchmark(pack: &sandpack_pack::Pack, threads: usize, steps: u64) ->
         contacts_per_sphere: w.coordination_number(),
         top_wall_force_z: w.walls[TOP_WALL].force.z,
         kinetic_energy: w.kinetic_energy(),
+        translational_kinetic_energy: (0..n)
+            .map(|i| 0.5 * w.particles.mass[i] * w.particles.vel[i].length_squared())
+            .sum(),
+        cpu_seconds: c0.zip(c1).map(|(a, b)| b - a),
+        stages: w.stage_times(),
         bytes_per_particle: w.bytes_per_particle(),
         rebuilds: w.rebuild_count(),
     }
+}
+
+/// User + system CPU time of this process from /proc/self/stat (Linux), in seconds. On a
+/// shared machine this, not wall-clock time, measures the engine's cost.
+pub fn process_cpu_seconds() -> Option<f64> {
+    let s = std::fs::read_to_string("/proc/self/stat").ok()?;
+    // Fields after the parenthesised command name; utime and stime are fields 14 and 15.
+    let rest = &s[s.rfind(')')? + 2..];
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let ut: f64 = f.get(11)?.parse().ok()?;
+    let st: f64 = f.get(12)?.parse().ok()?;
+    // The kernel reports clock ticks, 100 per second on every mainstream Linux build.
+    Some((ut + st) / 100.0)
 }

@@ -260,18 +260,21 @@ pub fn contact_force(
     let nr = normal_stiffness(&c.law, delta, r_eff);
     let vn = v.dot(n);
     let vs = v - n * vn;
-    let mut fs = fs_rot - vs * (nr.ks * dt);
+    let du = vs * dt;
+    let mut fs = fs_rot - du * nr.ks;
     let cap = c.mu * nr.force;
     let f2 = fs.length_squared();
     let mut sliding = false;
     let mut friction_loss = 0.0;
     if f2 > cap * cap {
         sliding = true;
-        let fm = f2.sqrt();
+        fs *= cap / f2.sqrt();
+        // Work the spring did against the slip minus the change of its stored energy
+        // (trapezoidal rule; exactly zero while sticking, cap·|Δu_slip| while sliding).
         if nr.ks > 0.0 {
-            friction_loss = 0.5 * (f2 - cap * cap) / nr.ks;
+            friction_loss = -0.5 * (fs_rot + fs).dot(du)
+                - 0.5 * (fs.length_squared() - fs_rot.length_squared()) / nr.ks;
         }
-        fs *= cap / fm;
     }
     let (cn, cs) = if c.visc_n > 0.0 || c.visc_s > 0.0 {
         (
@@ -423,7 +426,10 @@ mod tests {
         let o = contact_force(&c, 1e-4, 1.0, 1.0, n, DVec3::new(1e-4, 0.0, 0.0), DVec3::ZERO, 1.0);
         assert!(o.sliding);
         assert!((o.fs.length() - 50.0).abs() < 1e-9);
-        assert!((o.friction_loss - 0.5 * (100.0f64.powi(2) - 50.0f64.powi(2)) / 1e6).abs() < 1e-12);
+        // From zero stored force to the cap: the spring did −½(0 + F)·Δu on the slip and
+        // stores ½F²/k, so the loss is ½·50·1e-4 − ½·50²/1e6.
+        let expect = 0.5 * 50.0 * 1e-4 - 0.5 * 50.0f64.powi(2) / 1e6;
+        assert!((o.friction_loss - expect).abs() < 1e-12, "{}", o.friction_loss);
         let o = contact_force(&c, 1e-4, 1.0, 1.0, n, DVec3::new(4e-5, 0.0, 0.0), DVec3::ZERO, 1.0);
         assert!(!o.sliding);
         assert!((o.fs.x + 40.0).abs() < 1e-9);

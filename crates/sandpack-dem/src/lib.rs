@@ -26,4 +26,4 @@ pub use glam::DVec3;
 pub use model::{ContactLaw, Elasticity, Material, SimParams, TimeStep, ViscousDamping};
 pub use particles::{FLAG_FIXED_SPIN, FLAG_FIXED_VEL, ParticleId, Particles};
 pub use wall::{Wall, WallShape};
-pub use world::{Controller, EnergyLedger, TimeStepReport, World};
+pub use world::{Controller, EnergyLedger, StageTimes, TimeStepReport, World};

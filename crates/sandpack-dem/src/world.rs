@@ -152,6 +152,18 @@ pub(crate) struct Core {
     pub broken_tensile: u64,
     pub broken_shear: u64,
     pub dt_valid: bool,
+    /// The time-step rule `dt` was computed from (a change forces a recomputation).
+    pub dt_source: Option<TimeStep>,
+}
+
+/// Wall-clock seconds spent per stage since the world was made (not checkpointed).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct StageTimes {
+    pub rebuild: f64,
+    pub contacts: f64,
+    pub gather: f64,
+    pub controllers: f64,
+    pub integrate: f64,
 }
 
 /// Buffers rebuilt every step (not part of the state).
@@ -164,6 +176,8 @@ pub(crate) struct Scratch {
     pub rtable: Vec<Option<RollingParams>>,
     pub acc: Vec<ChunkAcc>,
     pub iacc: Vec<IntAcc>,
+    pub wacc: Vec<ChunkAcc>,
+    pub times: StageTimes,
 }
 
 #[derive(Debug, Default, Clone)]
@@ -171,6 +185,8 @@ pub(crate) struct ChunkAcc {
     elastic: f64,
     friction: f64,
     viscous: f64,
+    /// Work the walls will do on the particles during this step's wall motion.
+    wall_work: f64,
     cracks: Vec<(u32, CrackMode, f64, f64)>,
 }
 
@@ -578,7 +594,10 @@ impl World {
                 ));
             }
         }
-        if !self.core.dt_valid || self.dt <= 0.0 {
+        if !self.core.dt_valid
+            || self.dt <= 0.0
+            || self.core.dt_source != Some(self.params.time_step)
+        {
             let crit = self.critical_dt();
             self.dt = match self.params.time_step {
                 TimeStep::Auto { safety } => {
@@ -596,6 +615,7 @@ impl World {
                 }
             };
             self.core.dt_valid = true;
+            self.core.dt_source = Some(self.params.time_step);
         }
         Ok(())
     }
@@ -611,24 +631,33 @@ impl World {
     pub fn step(&mut self, controllers: &mut [&mut dyn Controller]) -> Result<(), DemError> {
         self.params.validate()?;
         self.prepare()?;
+        let t0 = std::time::Instant::now();
         if self.core.rebuild_needed {
             self.rebuild(0.0);
         }
+        let t1 = std::time::Instant::now();
         let pool = self.pool.clone();
-        let run = |w: &mut World| {
-            w.compute_forces();
-        };
-        match &pool {
+        let run = |w: &mut World| w.compute_forces();
+        let tg = match &pool {
             Some(p) => p.install(|| run(self)),
             None => run(self),
-        }
+        };
+        let t2 = std::time::Instant::now();
         for c in controllers.iter_mut() {
             c.after_forces(self);
         }
+        let t3 = std::time::Instant::now();
         let res = match &pool {
             Some(p) => p.install(|| self.integrate()),
             None => self.integrate(),
         };
+        let t4 = std::time::Instant::now();
+        let st = &mut self.scratch.times;
+        st.rebuild += (t1 - t0).as_secs_f64();
+        st.contacts += (tg - t1).as_secs_f64();
+        st.gather += (t2 - tg).as_secs_f64();
+        st.controllers += (t3 - t2).as_secs_f64();
+        st.integrate += (t4 - t3).as_secs_f64();
         res?;
         self.after_step();
         Ok(())
@@ -641,7 +670,8 @@ impl World {
         Ok(())
     }
 
-    fn compute_forces(&mut self) {
+    /// Computes contact forces, then gathers them; returns when the gather started.
+    fn compute_forces(&mut self) -> std::time::Instant {
         let n = self.particles.len();
         let dt = self.dt;
         let nm = self.materials.len();
@@ -837,7 +867,8 @@ impl World {
                 }
                 let lb = r - 0.5 * delta;
                 let wi = p.spin[i];
-                let v = (p.vel[i] - wi.cross(nrm) * lb) - w.surface_velocity(nrm);
+                let vw = w.surface_velocity(nrm);
+                let v = (p.vel[i] - wi.cross(nrm) * lb) - vw;
                 let twist = 0.5 * wi.dot(nrm) * dt;
                 let fs_rot = law::rotate_shear(s.shear, nrm, twist);
                 let c = &wtable[s.wall as usize * nm + p.material[i] as usize];
@@ -846,8 +877,10 @@ impl World {
                 s.fn_ = o.fn_elastic;
                 s.kn = o.kn;
                 s.flags = if o.sliding { ACTIVE | SLIDING } else { ACTIVE };
+                let f = nrm * o.fn_total + o.fs_total;
+                acc.wall_work += f.dot(vw) * dt;
                 outs[k] = WallOut {
-                    f: nrm * o.fn_total + o.fs_total,
+                    f,
                     t: -nrm.cross(o.fs_total) * lb,
                 };
                 acc.elastic += o.elastic_energy;
@@ -856,12 +889,12 @@ impl World {
             }
             acc
         };
-        let wacc: Vec<ChunkAcc> = core
-            .wslots
+        core.wslots
             .par_chunks_mut(CHUNK)
             .zip(sc.wout.par_chunks_mut(CHUNK))
             .map(|(s, o)| wbody(s, o))
-            .collect();
+            .collect_into_vec(&mut sc.wacc);
+        let wacc = &sc.wacc;
 
         // Reduce energies and cracks in chunk order.
         let mut elastic = 0.0;
@@ -869,6 +902,7 @@ impl World {
             elastic += a.elastic;
             core.ledger.friction += a.friction;
             core.ledger.viscous_damping += a.viscous;
+            core.pending_wall += a.wall_work;
         }
         core.ledger.elastic = elastic;
         for a in sc.acc.iter() {
@@ -900,6 +934,7 @@ impl World {
             }
         }
 
+        let t_gather = std::time::Instant::now();
         // Gather per particle in CSR order; add gravity on the true mass.
         let out = &sc.out;
         let wout = &sc.wout;
@@ -954,6 +989,7 @@ impl World {
                 w.stiffness_sum += s.kn;
             }
         }
+        t_gather
     }
 
     fn integrate(&mut self) -> Result<(), DemError> {
@@ -1035,19 +1071,9 @@ impl World {
 
     fn after_step(&mut self) {
         let dt = self.dt;
-        let mut wall_work = 0.0;
         for w in self.walls.iter_mut() {
-            // Work of the wall on the particles over its motion this step.
-            let (c0, r0) = w.placement();
             w.advance(dt);
-            let (c1, r1) = w.placement();
-            wall_work += -w.force.dot(c1 - c0);
-            if let WallShape::CylinderInside { .. } = w.shape {
-                // Radial work: the pressure acts on the radius change.
-                let _ = (r0, r1);
-            }
         }
-        self.core.pending_wall += wall_work;
         self.step += 1;
         self.time += dt;
         let half = 0.5 * self.core.skin_used;
@@ -1288,6 +1314,11 @@ fn enlarged(w: &Wall, m: f64) -> Wall {
 }
 
 impl World {
+    /// Wall-clock time per stage since this world was created or restored.
+    pub fn stage_times(&self) -> StageTimes {
+        self.scratch.times
+    }
+
     pub(crate) fn scratch_bytes(&self) -> usize {
         let s = &self.scratch;
         s.out.capacity() * std::mem::size_of::<PairOut>()

@@ -1,0 +1,73 @@
+//! Reproducibility: (1) checkpoint at step 1,000 of a 2,000-step run, restore, continue —
+//! the final state is bit-identical to the uninterrupted run; (2) the same run on 1 and 2
+//! threads is bit-identical. The run has friction, damping, moving walls, gravity and
+//! neighbour rebuilds, and more contacts than one parallel chunk.
+
+mod common;
+use common::*;
+use sandpack_dem::{ContactLaw, DVec3, TimeStep, ViscousDamping, World};
+
+fn setup(threads: usize) -> World {
+    let mut p = params(ContactLaw::HertzMindlin, 0.0);
+    p.time_step = TimeStep::Auto { safety: 0.2 };
+    p.viscous = ViscousDamping::Restitution { e: 0.7 };
+    p.local_damping = 0.1;
+    p.gravity = DVec3::new(0.0, 0.0, -9.81);
+    p.threads = Some(threads);
+    p.skin = 0.05e-3;
+    // A soft grain (G = 1 MPa) so that 2,000 steps move the grains by several skins.
+    let el = sandpack_dem::Elasticity::Hertz {
+        shear_modulus: 1e6,
+        poisson: 0.2,
+    };
+    let (mut w, m) = world(p, el, 0.5, 2650.0);
+    let l = DVec3::new(6e-3, 6e-3, 12e-3);
+    add_box(&mut w, l, el, 0.3);
+    w.walls[5].velocity = DVec3::new(0.0, 0.0, -0.5);
+    let mut rng = Rng::new(5);
+    fill_lattice(&mut w, m, l, 0.22e-3, 0.3e-3, 1500, &mut rng);
+    assert!(w.particles.pos.iter().all(|p| p.z < l.z - 0.3e-3));
+    for v in w.particles.vel.iter_mut() {
+        *v = DVec3::new(rng.uniform() - 0.5, rng.uniform() - 0.5, rng.uniform() - 0.5) * 0.3;
+    }
+    w
+}
+
+fn fingerprint(w: &World) -> Vec<u64> {
+    let mut v = Vec::new();
+    let p = &w.particles;
+    for i in 0..p.len() {
+        v.push(p.id[i]);
+        for x in [p.pos[i], p.vel[i], p.spin[i], p.force[i]] {
+            v.extend(x.to_array().iter().map(|f| f.to_bits()));
+        }
+    }
+    let e = w.energy();
+    v.extend([e.kinetic, e.elastic, e.friction, e.viscous_damping].map(f64::to_bits));
+    v.extend(w.walls.iter().map(|x| x.force.z.to_bits()));
+    v.push(w.step);
+    v
+}
+
+#[test]
+fn checkpoint_restore_is_bit_identical_and_threads_agree() {
+    let mut a = setup(1);
+    a.run(1000, &mut []).unwrap();
+    let bytes = a.to_checkpoint();
+    a.run(1000, &mut []).unwrap();
+    assert!(a.rebuild_count() > 2, "rebuilds {}", a.rebuild_count());
+    assert!(a.neighbour_pairs().len() > 1024 && a.contact_records().len() > 100);
+
+    let mut b = World::from_checkpoint(&bytes).unwrap();
+    b.run(1000, &mut []).unwrap();
+    assert_eq!(fingerprint(&a), fingerprint(&b));
+
+    let mut c = setup(2);
+    c.run(2000, &mut []).unwrap();
+    assert_eq!(fingerprint(&a), fingerprint(&c));
+
+    assert!(World::from_checkpoint(&bytes[..20]).is_err());
+    let mut bad = bytes.clone();
+    bad[8] = 99;
+    assert!(World::from_checkpoint(&bad).is_err());
+}
