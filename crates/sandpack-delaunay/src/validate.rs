@@ -39,6 +39,9 @@ pub struct ValidationReport {
 pub(crate) fn validate(tz: &Tetrahedralization) -> Result<ValidationReport, String> {
     let n = tz.points.len();
     let nt = tz.tets.len();
+    if n == 0 || nt == 0 {
+        return Err(format!("{n} points and {nt} tets: nothing to validate"));
+    }
     if tz.neighbors.len() != nt {
         return Err(format!(
             "{} tets but {} neighbour rows",
