@@ -88,7 +88,7 @@ enum Delim {
     Semicolon,
 }
 
-fn split<'a>(line: &'a str, d: Delim) -> Vec<&'a str> {
+fn split(line: &str, d: Delim) -> Vec<&str> {
     match d {
         Delim::Whitespace => line.split_whitespace().collect(),
         Delim::Comma => line.split(',').map(str::trim).collect(),

@@ -241,6 +241,21 @@ fn tick(v: f64) -> String {
     }
 }
 
+/// Log-axis label: powers of ten, and 2 and 5 times them; other key points unlabelled.
+fn log_tick(v: f64) -> String {
+    if v.is_nan() || v <= 0.0 {
+        return String::new();
+    }
+    let e = v.log10().floor();
+    let m = v / 10f64.powf(e);
+    let near = |t: f64| (m - t).abs() < 1e-6 * t;
+    if near(1.0) || near(10.0) || near(2.0) || near(5.0) {
+        tick(v)
+    } else {
+        String::new()
+    }
+}
+
 /// 1, 2 or 5 × 10^k, the smallest such value ≥ `x` (1 for non-positive `x`).
 fn nice_step(x: f64) -> f64 {
     if !(x.is_finite() && x > 0.0) {
@@ -272,7 +287,8 @@ fn pad(lo: f64, hi: f64, log: bool) -> (f64, f64) {
         // Whole decades, so every log axis has labelled powers of ten at both ends.
         let a = lo.log10().floor();
         let b = hi.log10().ceil().max(a + 1.0);
-        (10f64.powf(a), 10f64.powf(b))
+        // Nudge outwards so round-off in log10 never drops the end decades' labels.
+        (10f64.powf(a) * (1.0 - 1e-9), 10f64.powf(b) * (1.0 + 1e-9))
     } else if hi > lo {
         let d = (hi - lo) * 0.05;
         (lo - d, hi + d)
@@ -330,6 +346,8 @@ impl Axes {
     }
 }
 
+type Span = (f64, f64);
+
 struct XyFigure<'a> {
     axes: &'a Axes,
     series: &'a [Series],
@@ -338,7 +356,7 @@ struct XyFigure<'a> {
 }
 
 impl XyFigure<'_> {
-    fn ranges(&self) -> Result<((f64, f64), (f64, f64)), PlotError> {
+    fn ranges(&self) -> Result<(Span, Span), PlotError> {
         let a = self.axes;
         let pts = || self.series.iter().flat_map(|s| s.points.iter().copied());
         let xr = match a.x_range {
@@ -392,16 +410,28 @@ impl XyFigure<'_> {
             .y_label_area_size(px(84.0, s))
             .build_cartesian_2d(xr, yr)
             .map_err(de)?;
-        let fx = |v: &f64| tick(*v);
-        let fy = |v: &f64| tick(*v);
+        let fmt = |log: bool| -> Box<dyn Fn(&f64) -> String> {
+            if log {
+                Box::new(|v: &f64| log_tick(*v))
+            } else {
+                Box::new(|v: &f64| tick(*v))
+            }
+        };
+        let (fx, fy) = (fmt(a.x_log), fmt(a.y_log));
+        // Log axes ask for many key points so plotters emits 1..9 × 10^k; `log_tick` labels
+        // only 1, 2 and 5 and the rest stay as grid lines.
+        let n_labels = |log: bool| if log { 30 } else { 10 };
         chart
             .configure_mesh()
             .x_desc(a.x_label.as_str())
             .y_desc(a.y_label.as_str())
             .label_style(tick_font(s))
             .axis_desc_style(label_font(s))
-            .x_label_formatter(&fx)
-            .y_label_formatter(&fy)
+            .max_light_lines(if a.x_log || a.y_log { 0 } else { 4 })
+            .x_labels(n_labels(a.x_log))
+            .y_labels(n_labels(a.y_log))
+            .x_label_formatter(&*fx)
+            .y_label_formatter(&*fy)
             .bold_line_style(RGBColor(225, 225, 225).stroke_width(px(1.0, s)))
             .light_line_style(RGBColor(245, 245, 245).stroke_width(px(1.0, s)))
             .axis_style(BLACK.stroke_width(px(1.0, s)))
@@ -637,7 +667,7 @@ pub fn histogram(stem: impl AsRef<Path>, h: &Histogram) -> Result<(), PlotError>
     }
     if h.edges
         .windows(2)
-        .any(|e| !(e[0] < e[1]) || !e[0].is_finite() || !e[1].is_finite())
+        .any(|e| e[0] >= e[1] || !e[0].is_finite() || !e[1].is_finite())
     {
         return Err(bad(
             &h.title,
@@ -1195,11 +1225,11 @@ fn contour_segments(g: &DensityGrid, level: f64) -> Vec<[(f64, f64); 2]> {
             ];
             // Edges: bottom (0-1), right (1-2), top (2-3), left (3-0).
             let mut cross: [Option<(f64, f64)>; 4] = [None; 4];
-            for e in 0..4 {
+            for (e, slot) in cross.iter_mut().enumerate() {
                 let (a, b) = (e, (e + 1) % 4);
                 if (v[a] >= level) != (v[b] >= level) {
                     let t = (level - v[a]) / (v[b] - v[a]);
-                    cross[e] = Some((
+                    *slot = Some((
                         p[a].0 + t * (p[b].0 - p[a].0),
                         p[a].1 + t * (p[b].1 - p[a].1),
                     ));

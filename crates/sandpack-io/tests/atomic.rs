@@ -2,7 +2,7 @@
 //! byte-for-byte intact and no temporary file in the directory; a successful write replaces
 //! the file. Checkpoints must reject truncated, corrupted and foreign files.
 
-use std::io::{self, Write as _};
+use std::io;
 use std::path::{Path, PathBuf};
 
 use sandpack_io::atomic::*;

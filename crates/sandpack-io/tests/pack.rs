@@ -154,7 +154,7 @@ fn awkward_pack(with_extras: bool) -> Pack {
     let centres = vec![
         [0.1 + 0.2, -1.0 / 3.0, std::f64::consts::PI * 1e-3],
         [5e-324, 1.7976931348623157e308, -0.0],
-        [123456.789012345678, 1e-300, 2.0f64.sqrt()],
+        [123_456.789_012_345_67, 1e-300, 2.0f64.sqrt()],
     ];
     let radii = vec![1e-4 / 3.0, 0.30000000000000004, 7.0];
     let mut p = Pack::new(centres, radii).unwrap();
