@@ -1,7 +1,7 @@
 //! Wall-clock timing of `tetrahedralize` on the benchmark point sets of crates.md §2.
 //!
 //! Run: `cargo run --release -p sandpack-delaunay --example bench_delaunay [-- PACK.txt.gz]`.
-//! Sets: uniform random points in the unit cube (20k, 100k), an FCC lattice of 21,438 points at
+//! Sets: uniform random points in the unit cube (20k, 100k, 200k), an FCC lattice of 21,438 points at
 //! exact half-integer coordinates (the degenerate case: co-spherical sextuples, coplanar hull),
 //! and the seed pack's sphere centres (`x y z r` lines, gzip), by default
 //! `shared/bench/seed_pack.txt.gz` relative to the working directory's parent.
@@ -96,6 +96,7 @@ fn main() {
         .unwrap_or_else(|| "../shared/bench/seed_pack.txt.gz".to_string());
     run("random 20k", &random_points(20_000, 1));
     run("random 100k", &random_points(100_000, 2));
+    run("random 200k", &random_points(200_000, 3));
     // m = 34 gives 21,438 points, the FCC set of crates.md §2.
     run("FCC 21k", &fcc(34));
     match read_pack(&pack) {
