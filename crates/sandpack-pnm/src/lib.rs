@@ -1,1 +1,480 @@
-//! placeholder
+//! Directional permeability of a sphere pack from a Delaunay pore network, as in the thesis
+//! (chapter 2.5, appendix C `Perm_Pack_Sphere.m`) with the formulas of physics.md §10.
+//!
+//! Pipeline ([`analyze`]): Delaunay tetrahedra of the sphere centres (`sandpack-delaunay`)
+//! → pores (tetrahedra with centre in the control sphere) and throats (shared faces, radius of
+//! the circle inscribed between the three spheres, §10.3) → conductance `r⁴/d` (§10.4) → for
+//! each of 58 shell regions a Kirchhoff solve with `+P` on it and `−P` on the opposite region
+//! (§10.5) → directional `K = C μ L / A` → sphere and ellipsoid fits of `√(K/K0)` (thesis) and
+//! the permeability tensor from volume-averaged flux and gradient vectors (§10.6).
+//!
+//! Networks from other sources enter at [`directional_permeability`] with a [`Network`].
+
+pub mod fit;
+pub mod geometry;
+pub mod network;
+pub mod regions;
+pub mod solve;
+
+use std::time::Instant;
+
+use sandpack_pack::{Pack, PackError};
+use serde::{Deserialize, Serialize};
+
+pub use fit::{EllipsoidFit, SphereFit, TensorFit, ellipsoid_fit, sphere_fit, tensor_fit};
+pub use geometry::{ThroatRule, throat_radius};
+pub use network::{ConductanceModel, Network, NetworkStats, network_from_tessellation};
+pub use regions::{N_REGIONS, Region, equal_area_lower, regions};
+pub use solve::{
+    DirectionResult, DirectionalResults, FlowField, SolveOptions, SolverKind,
+    directional_permeability, flow_field,
+};
+
+/// Errors of the pore-network analysis.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PnmError {
+    #[error("invalid pack: {0}")]
+    InvalidPack(#[from] PackError),
+    #[error("a pore network needs at least {min} spheres, got {got}")]
+    TooFewSpheres { got: usize, min: usize },
+    #[error("spheres {first} and {second} have the same centre")]
+    DuplicateCentre { first: usize, second: usize },
+    #[error("all {spheres} sphere centres are coplanar: no tetrahedron, no pore network")]
+    Coplanar { spheres: usize },
+    #[error("tessellation failed: {0}")]
+    Tessellation(#[from] sandpack_delaunay::DelaunayError),
+    #[error(
+        "control sphere of radius {radius_m} m about {centre_m:?} does not fit in the pack bounds; the largest radius that fits is {max_radius_m} m"
+    )]
+    ControlVolumeTooLarge {
+        radius_m: f64,
+        centre_m: [f64; 3],
+        max_radius_m: f64,
+    },
+    #[error("{field} = {value} is invalid: must be {allowed}")]
+    InvalidOption {
+        field: &'static str,
+        value: f64,
+        allowed: &'static str,
+    },
+    #[error("network: {what} has {got} entries, expected {expected}")]
+    NetworkLength {
+        what: &'static str,
+        got: usize,
+        expected: usize,
+    },
+    #[error("network: {what}[{index}] = {value} is not allowed (finite, ≥ 0)")]
+    NetworkValue {
+        what: &'static str,
+        index: usize,
+        value: f64,
+    },
+    #[error("network: throat {index} joins pores {a} and {b}; pores are 0..{pores} and distinct")]
+    BadThroat {
+        index: usize,
+        a: u32,
+        b: u32,
+        pores: usize,
+    },
+    #[error(
+        "shell region {region} holds no pore ({shell_pores} shell pores in all): the control sphere is too small for the 58 regions"
+    )]
+    EmptyRegion { region: usize, shell_pores: usize },
+    #[error("region {region}: no open path joins the inlet to the outlet")]
+    NoFlowPath { region: usize },
+    #[error("linear solver failed: {message}")]
+    Solver { message: String },
+    #[error("{what} fit failed: {reason}")]
+    Fit { what: &'static str, reason: String },
+    #[error("reference has {got} directional values, expected {expected}")]
+    ReferenceLength { got: usize, expected: usize },
+}
+
+/// The spherical control volume and its shell.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct ControlVolume {
+    /// Centre, m.
+    pub centre: [f64; 3],
+    /// Radius R_cv, m.
+    pub radius: f64,
+    /// Shell thickness (the inlet/outlet pores lie within it of the surface), m.
+    pub shell: f64,
+}
+
+impl ControlVolume {
+    fn check(&self) -> Result<(), PnmError> {
+        if self.centre.iter().any(|v| !v.is_finite()) {
+            return Err(PnmError::InvalidOption {
+                field: "control volume centre",
+                value: self
+                    .centre
+                    .iter()
+                    .copied()
+                    .find(|v| !v.is_finite())
+                    .unwrap_or(f64::NAN),
+                allowed: "finite",
+            });
+        }
+        if !(self.radius.is_finite() && self.radius > 0.0) {
+            return Err(PnmError::InvalidOption {
+                field: "control volume radius",
+                value: self.radius,
+                allowed: "finite and > 0",
+            });
+        }
+        if !(self.shell.is_finite() && self.shell > 0.0 && self.shell <= self.radius) {
+            return Err(PnmError::InvalidOption {
+                field: "shell thickness",
+                value: self.shell,
+                allowed: "> 0 and ≤ the control-sphere radius",
+            });
+        }
+        Ok(())
+    }
+}
+
+/// Options of [`analyze`]. Defaults are the thesis's choices.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PermOptions {
+    /// Control-sphere centre, m; `None` = the pack's centroid.
+    pub centre: Option<[f64; 3]>,
+    /// Control-sphere radius, m; `None` = `radius_factor · r_max`.
+    pub radius: Option<f64>,
+    /// Thesis: 12.
+    pub radius_factor: f64,
+    /// Shell thickness, m; `None` = `r_max` (thesis).
+    pub shell: Option<f64>,
+    pub throat_rule: ThroatRule,
+    pub conductance: ConductanceModel,
+    pub solve: SolveOptions,
+}
+
+impl Default for PermOptions {
+    fn default() -> Self {
+        PermOptions {
+            centre: None,
+            radius: None,
+            radius_factor: 12.0,
+            shell: None,
+            throat_rule: ThroatRule::InFace,
+            conductance: ConductanceModel::R4OverD,
+            solve: SolveOptions::default(),
+        }
+    }
+}
+
+/// The K0 that normalises the ellipsoid fit.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub enum Reference {
+    /// One isotropic value, m² (the sphere fit of a reference pack).
+    Isotropic(f64),
+    /// One value per region, m² (normalise direction by direction).
+    Directional(Vec<f64>),
+}
+
+impl Reference {
+    /// Direction-by-direction reference from an earlier report (e.g. the undeformed pack).
+    pub fn directional_from(report: &PermeabilityReport) -> Reference {
+        Reference::Directional(report.directions.iter().map(|d| d.k_m2).collect())
+    }
+    /// Isotropic reference from an earlier report's sphere fit.
+    pub fn isotropic_from(report: &PermeabilityReport) -> Reference {
+        Reference::Isotropic(report.sphere.k_iso)
+    }
+}
+
+/// Seconds per stage.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct Timings {
+    pub tessellation_s: f64,
+    pub network_s: f64,
+    /// Symbolic analysis plus the 29 factorisations and solves.
+    pub solves_s: f64,
+    pub fits_s: f64,
+    pub total_s: f64,
+}
+
+/// Everything [`analyze`] measures. Lengths in m, permeabilities in m², flows in m³/s.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PermeabilityReport {
+    pub spheres: usize,
+    pub r_max_m: f64,
+    pub control_volume: ControlVolume,
+    pub viscosity_pa_s: f64,
+    pub network: NetworkStats,
+    pub pores_in_cv: usize,
+    pub open_throats: usize,
+    pub shell_pores: usize,
+    pub isolated_pores: usize,
+    /// Largest relative inflow/outflow mismatch over the 58 directions.
+    pub max_imbalance: f64,
+    /// The 58 directional values (thesis method), region by region.
+    pub directions: Vec<DirectionResult>,
+    /// Thesis: isotropic fit of √K (K_iso in m²).
+    pub sphere: SphereFit,
+    /// K0 used for the ellipsoid (m²): `None` when normalised direction by direction.
+    pub reference_k0_m2: Option<f64>,
+    /// Whether K0 came from this pack (`"self"`), an isotropic reference or a directional one.
+    pub reference_kind: String,
+    /// Thesis: ellipsoid fitted to √(K/K0) n; principal values of K/K0 and directions.
+    pub ellipsoid: EllipsoidFit,
+    /// Beyond the thesis: permeability tensor from flux and gradient vectors (physics.md
+    /// §10.6), m².
+    pub tensor: TensorFit,
+    pub timings: Timings,
+}
+
+/// Geometry for visualisation (VTK): pore points and throat lines.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct NetworkGeometry {
+    pub pore_pos_m: Vec<[f64; 3]>,
+    pub pore_volume_m3: Vec<f64>,
+    pub throats: Vec<(u32, u32)>,
+    pub throat_radius_m: Vec<f64>,
+    /// Flows of the chosen direction, m³/s, and pore pressures, Pa.
+    pub flow: FlowField,
+}
+
+fn check_pack(pack: &Pack) -> Result<(), PnmError> {
+    pack.validate()?;
+    if pack.len() < 5 {
+        return Err(PnmError::TooFewSpheres {
+            got: pack.len(),
+            min: 5,
+        });
+    }
+    let mut idx: Vec<usize> = (0..pack.len()).collect();
+    idx.sort_by(|&a, &b| {
+        let (p, q) = (pack.centres[a], pack.centres[b]);
+        p[0].total_cmp(&q[0])
+            .then(p[1].total_cmp(&q[1]))
+            .then(p[2].total_cmp(&q[2]))
+    });
+    for w in idx.windows(2) {
+        if pack.centres[w[0]] == pack.centres[w[1]] {
+            return Err(PnmError::DuplicateCentre {
+                first: w[0].min(w[1]),
+                second: w[0].max(w[1]),
+            });
+        }
+    }
+    if coplanar(&pack.centres) {
+        return Err(PnmError::Coplanar {
+            spheres: pack.len(),
+        });
+    }
+    Ok(())
+}
+
+/// Exact test (Shewchuk's predicates) that all points lie in one plane.
+fn coplanar(p: &[[f64; 3]]) -> bool {
+    let c = |a: [f64; 3]| robust::Coord3D {
+        x: a[0],
+        y: a[1],
+        z: a[2],
+    };
+    let c2 = |a: [f64; 3], i: usize, j: usize| robust::Coord { x: a[i], y: a[j] };
+    let Some(&p0) = p.first() else {
+        return true;
+    };
+    let Some(&p1) = p.iter().find(|&&q| q != p0) else {
+        return true;
+    };
+    let collinear = |q: [f64; 3]| {
+        [(0, 1), (1, 2), (0, 2)]
+            .iter()
+            .all(|&(i, j)| robust::orient2d(c2(p0, i, j), c2(p1, i, j), c2(q, i, j)) == 0.0)
+    };
+    let Some(&p2) = p.iter().find(|&&q| !collinear(q)) else {
+        return true;
+    };
+    p.iter()
+        .all(|&q| robust::orient3d(c(p0), c(p1), c(p2), c(q)) == 0.0)
+}
+
+/// The control volume of `pack` under `opts`, checked against the pack's bounds.
+pub fn control_volume(pack: &Pack, opts: &PermOptions) -> Result<ControlVolume, PnmError> {
+    let r_max = pack.r_max();
+    if !(opts.radius_factor.is_finite() && opts.radius_factor > 0.0) {
+        return Err(PnmError::InvalidOption {
+            field: "radius_factor",
+            value: opts.radius_factor,
+            allowed: "finite and > 0",
+        });
+    }
+    let cv = ControlVolume {
+        centre: opts.centre.unwrap_or_else(|| pack.centroid()),
+        radius: opts.radius.unwrap_or(opts.radius_factor * r_max),
+        shell: opts.shell.unwrap_or(r_max),
+    };
+    cv.check()?;
+    let (lo, hi) = pack.bounds();
+    let fit = (0..3)
+        .map(|k| (cv.centre[k] - lo[k]).min(hi[k] - cv.centre[k]))
+        .fold(f64::INFINITY, f64::min);
+    if cv.radius > fit {
+        return Err(PnmError::ControlVolumeTooLarge {
+            radius_m: cv.radius,
+            centre_m: cv.centre,
+            max_radius_m: fit.max(0.0),
+        });
+    }
+    Ok(cv)
+}
+
+/// Tessellate `pack` and build the control-sphere network.
+pub fn build_network(
+    pack: &Pack,
+    opts: &PermOptions,
+) -> Result<(Network, NetworkStats, ControlVolume, Timings), PnmError> {
+    check_pack(pack)?;
+    let cv = control_volume(pack, opts)?;
+    let t0 = Instant::now();
+    let tess = sandpack_delaunay::tetrahedralize(&pack.centres)?;
+    let tessellation_s = t0.elapsed().as_secs_f64();
+    let t1 = Instant::now();
+    let (net, stats) = network_from_tessellation(
+        &pack.centres,
+        &pack.radii,
+        &tess.tets,
+        &tess.neighbors,
+        &cv,
+        opts.throat_rule,
+        opts.conductance,
+        opts.solve.viscosity_pa_s,
+    );
+    let timings = Timings {
+        tessellation_s,
+        network_s: t1.elapsed().as_secs_f64(),
+        ..Timings::default()
+    };
+    Ok((net, stats, cv, timings))
+}
+
+/// Directional permeability of `pack`; the ellipsoid is normalised by this pack's own sphere
+/// fit (K0 = K_iso).
+pub fn analyze(pack: &Pack, opts: &PermOptions) -> Result<PermeabilityReport, PnmError> {
+    run(pack, None, opts)
+}
+
+/// As [`analyze`], with the ellipsoid fitted to √(K/K0) for a reference K0 (the undeformed
+/// specimen).
+pub fn analyze_with_reference(
+    pack: &Pack,
+    reference_k0: &Reference,
+    opts: &PermOptions,
+) -> Result<PermeabilityReport, PnmError> {
+    run(pack, Some(reference_k0), opts)
+}
+
+/// Pores, throats with radii, and the flow field of inlet region `inlet` (for VTK output).
+pub fn network_geometry(
+    pack: &Pack,
+    opts: &PermOptions,
+    inlet: usize,
+) -> Result<NetworkGeometry, PnmError> {
+    let (net, _, cv, _) = build_network(pack, opts)?;
+    let flow = flow_field(&net, &cv, &opts.solve, inlet)?;
+    Ok(NetworkGeometry {
+        pore_pos_m: net.pore_pos,
+        pore_volume_m3: net.pore_volume,
+        throats: net.throats,
+        throat_radius_m: net.throat_radius,
+        flow,
+    })
+}
+
+/// Thesis ellipsoid and tensor fits of 58 directional values.
+pub fn fit_directions(
+    directions: &[DirectionResult],
+    reference: Option<&Reference>,
+    viscosity: f64,
+) -> Result<(SphereFit, Option<f64>, String, EllipsoidFit, TensorFit), PnmError> {
+    let k: Vec<f64> = directions.iter().map(|d| d.k_m2).collect();
+    let sphere = sphere_fit(&k)?;
+    let dirs: Vec<[f64; 3]> = directions.iter().map(|d| d.region.direction).collect();
+    let (rho, k0, kind): (Vec<f64>, Option<f64>, String) = match reference {
+        None => (
+            k.iter().map(|v| (v / sphere.k_iso).sqrt()).collect(),
+            Some(sphere.k_iso),
+            "self".into(),
+        ),
+        Some(Reference::Isotropic(k0)) => {
+            if !(k0.is_finite() && *k0 > 0.0) {
+                return Err(PnmError::InvalidOption {
+                    field: "reference K0",
+                    value: *k0,
+                    allowed: "finite and > 0",
+                });
+            }
+            (
+                k.iter().map(|v| (v / k0).sqrt()).collect(),
+                Some(*k0),
+                "isotropic".into(),
+            )
+        }
+        Some(Reference::Directional(k0)) => {
+            if k0.len() != k.len() {
+                return Err(PnmError::ReferenceLength {
+                    got: k0.len(),
+                    expected: k.len(),
+                });
+            }
+            if let Some(bad) = k0.iter().find(|v| !(v.is_finite() && **v > 0.0)) {
+                return Err(PnmError::InvalidOption {
+                    field: "reference K0",
+                    value: *bad,
+                    allowed: "finite and > 0",
+                });
+            }
+            (
+                k.iter().zip(k0).map(|(v, r)| (v / r).sqrt()).collect(),
+                None,
+                "directional".into(),
+            )
+        }
+    };
+    let ellipsoid = ellipsoid_fit(&dirs, &rho, k0.unwrap_or(1.0))?;
+    // Each opposite pair carries the same information; fit the solved half.
+    let solved: Vec<&DirectionResult> = directions.iter().filter(|d| d.solved).collect();
+    let grad: Vec<[f64; 3]> = solved.iter().map(|d| d.mean_neg_grad_pa_per_m).collect();
+    let flux: Vec<[f64; 3]> = solved.iter().map(|d| d.mean_flux_m_per_s).collect();
+    let tensor = tensor_fit(&grad, &flux, viscosity)?;
+    Ok((sphere, k0, kind, ellipsoid, tensor))
+}
+
+fn run(
+    pack: &Pack,
+    reference: Option<&Reference>,
+    opts: &PermOptions,
+) -> Result<PermeabilityReport, PnmError> {
+    let t_all = Instant::now();
+    let (net, stats, cv, mut timings) = build_network(pack, opts)?;
+    let t_solve = Instant::now();
+    let dir = directional_permeability(&net, &cv, &opts.solve)?;
+    timings.solves_s = t_solve.elapsed().as_secs_f64();
+    let t_fit = Instant::now();
+    let (sphere, k0, kind, ellipsoid, tensor) =
+        fit_directions(&dir.directions, reference, opts.solve.viscosity_pa_s)?;
+    timings.fits_s = t_fit.elapsed().as_secs_f64();
+    timings.total_s = t_all.elapsed().as_secs_f64();
+    Ok(PermeabilityReport {
+        spheres: pack.len(),
+        r_max_m: pack.r_max(),
+        control_volume: cv,
+        viscosity_pa_s: opts.solve.viscosity_pa_s,
+        network: stats,
+        pores_in_cv: dir.pores_in_cv,
+        open_throats: dir.open_throats,
+        shell_pores: dir.shell_pores,
+        isolated_pores: dir.isolated_pores,
+        max_imbalance: dir.max_imbalance,
+        directions: dir.directions,
+        sphere,
+        reference_k0_m2: k0,
+        reference_kind: kind,
+        ellipsoid,
+        tensor,
+        timings,
+    })
+}
