@@ -688,11 +688,14 @@ fn colour_bar<DB: DrawingBackend>(
     top: f64,
     bottom: f64,
 ) -> Result<(), PlotError> {
+    // Bar, then tick labels, then the rotated label, left to right, as in most journals.
+    let (w, h) = area.dim_in_pixel();
     let mut bar = ChartBuilder::on(area)
         .margin_top(px(top, s))
         .margin_bottom(px(bottom, s))
-        .margin_right(px(36.0, s))
-        .y_label_area_size(px(88.0, s))
+        .margin_left(px(12.0, s))
+        .margin_right(px(34.0, s))
+        .set_label_area_size(LabelAreaPosition::Right, px(62.0, s))
         .build_cartesian_2d(0.0..1.0, lo..hi)
         .map_err(de)?;
     let f = |v: &f64| tick(*v);
@@ -700,13 +703,23 @@ fn colour_bar<DB: DrawingBackend>(
         .disable_x_mesh()
         .disable_y_mesh()
         .disable_x_axis()
-        .y_desc(label)
         .y_labels(6)
         .label_style(tick_font(s))
-        .axis_desc_style(label_font(s))
         .y_label_formatter(&f)
         .draw()
         .map_err(de)?;
+    let top_px = f64::from(px(top, s));
+    let bottom_px = f64::from(px(bottom, s));
+    let mid = (top_px + (f64::from(h) - bottom_px)) / 2.0;
+    let st = label_font(s)
+        .transform(FontTransform::Rotate270)
+        .pos(Pos::new(HPos::Center, VPos::Center));
+    draw_text(
+        area,
+        label,
+        ((f64::from(w) - 17.0 * s) as i32, mid as i32),
+        &st,
+    )?;
     let n = 128;
     bar.draw_series((0..n).map(|k| {
         let a = lo + (hi - lo) * k as f64 / n as f64;
@@ -791,7 +804,7 @@ impl Figure for ColourMap {
         let (lo, hi) = value_range(&self.title, &self.values, self.colour_range)?;
         let area = titled(root, &self.title, s)?;
         let (w, _) = area.dim_in_pixel();
-        let (main, side) = area.split_horizontally(w - px(150.0, s));
+        let (main, side) = area.split_horizontally(w - px(140.0, s));
         let (x0, x1) = self.x_range;
         let (y0, y1) = self.y_range;
         let margin = 14.0;
@@ -1424,7 +1437,7 @@ impl Figure for SphereMap {
         let area = titled(root, &self.title, s)?;
         let (w, h) = area.dim_in_pixel();
         let (area, foot) = area.split_vertically(h - px(40.0, s));
-        let (main, side) = area.split_horizontally(w - px(150.0, s));
+        let (main, side) = area.split_horizontally(w - px(140.0, s));
         let d = Disc::fit(&main, s, 48.0);
         dip_circles(&main, &d, s, Projection::EqualArea, 30.0)?;
         angle_labels(&main, &d, s, true)?;
