@@ -54,7 +54,8 @@ fn main() {
             r.seconds,
             r.particle_steps_per_second,
             r.cpu_seconds.map_or("?".into(), |c| format!("{c:.2}")),
-            r.cpu_seconds.map_or("?".into(), |c| format!("{:.3e}", ps / c)),
+            r.cpu_seconds
+                .map_or("?".into(), |c| format!("{:.3e}", ps / c)),
         );
         println!(
             "  contacts/sphere {:.4}; top wall Fz {:.4} N; KE {:.4e} J (translational {:.4e}); \

@@ -72,8 +72,16 @@ pub fn benchmark_world(pack: &sandpack_pack::Pack, threads: usize) -> World {
         (DVec3::new(hx, 0.0, 0.0), -DVec3::X, DVec3::ZERO),
         (DVec3::new(0.0, -hy, 0.0), DVec3::Y, DVec3::ZERO),
         (DVec3::new(0.0, hy, 0.0), -DVec3::Y, DVec3::ZERO),
-        (DVec3::new(0.0, 0.0, -hz), DVec3::Z, DVec3::new(0.0, 0.0, 0.1)),
-        (DVec3::new(0.0, 0.0, hz), -DVec3::Z, DVec3::new(0.0, 0.0, -0.1)),
+        (
+            DVec3::new(0.0, 0.0, -hz),
+            DVec3::Z,
+            DVec3::new(0.0, 0.0, 0.1),
+        ),
+        (
+            DVec3::new(0.0, 0.0, hz),
+            -DVec3::Z,
+            DVec3::new(0.0, 0.0, -0.1),
+        ),
     ];
     for (point, normal, vel) in planes {
         let mut wall = Wall::new(WallShape::Plane { point, normal }, el, 0.25);

@@ -37,6 +37,9 @@ pub struct PairConst {
     /// Dashpot factor: c = visc_n √(m* k_n), c_s = visc_s √(m* k_s).
     pub visc_n: f64,
     pub visc_s: f64,
+    /// c_s / c_n when k_s / k_n is a constant of the pair (linear, full Hertz), so one square
+    /// root serves both dashpots; negative otherwise.
+    pub cs_over_cn: f64,
 }
 
 fn young(g: f64, nu: f64) -> f64 {
@@ -125,11 +128,18 @@ pub fn pair_const(
             (f, f)
         }
     };
+    let cs_over_cn = match pl {
+        _ if visc_n == 0.0 => -1.0,
+        PairLaw::Linear { kn, ks } if kn > 0.0 => visc_s / visc_n * (ks / kn).sqrt(),
+        PairLaw::Hertz { e_star, g_star } => visc_s / visc_n * (4.0 * g_star / e_star).sqrt(),
+        _ => -1.0,
+    };
     PairConst {
         law: pl,
         mu: mu_a.min(mu_b),
         visc_n,
         visc_s,
+        cs_over_cn,
     }
 }
 
@@ -277,14 +287,15 @@ pub fn contact_force(
         }
     }
     let (cn, cs) = if c.visc_n > 0.0 || c.visc_s > 0.0 {
-        (
-            c.visc_n * (m_eff * nr.kn).sqrt(),
-            if sliding {
-                0.0
-            } else {
-                c.visc_s * (m_eff * nr.ks).sqrt()
-            },
-        )
+        let cn = c.visc_n * (m_eff * nr.kn).sqrt();
+        let cs = if sliding {
+            0.0
+        } else if c.cs_over_cn >= 0.0 {
+            cn * c.cs_over_cn
+        } else {
+            c.visc_s * (m_eff * nr.ks).sqrt()
+        };
+        (cn, cs)
     } else {
         (0.0, 0.0)
     };
@@ -379,7 +390,15 @@ mod tests {
         let law = ContactLaw::SimplifiedHertzMindlin {
             wall_overlap_factor: 2.0,
         };
-        let s = pair_const(&law, &ViscousDamping::None, &hz(g, nu), &hz(g, nu), 1.0, 1.0, false);
+        let s = pair_const(
+            &law,
+            &ViscousDamping::None,
+            &hz(g, nu),
+            &hz(g, nu),
+            1.0,
+            1.0,
+            false,
+        );
         let h = pair_const(
             &ContactLaw::HertzMindlin,
             &ViscousDamping::None,
@@ -397,7 +416,15 @@ mod tests {
         // Mindlin initial stiffness 8 G* a (§2.1 derivation check).
         assert!((a.ks / b.ks - 1.0).abs() < 1e-12);
         // Rigid flat: F = 8/3 G/(1-ν) √R δ^1.5 with factor 2.
-        let w = pair_const(&law, &ViscousDamping::None, &hz(g, nu), &hz(1.0, 0.0), 1.0, 1.0, true);
+        let w = pair_const(
+            &law,
+            &ViscousDamping::None,
+            &hz(g, nu),
+            &hz(1.0, 0.0),
+            1.0,
+            1.0,
+            true,
+        );
         let r = 1e-3;
         let fw = normal_stiffness(&w.law, d, r).force;
         let expect = 8.0 / 3.0 * g / (1.0 - nu) * r.sqrt() * d.powf(1.5);
@@ -420,17 +447,40 @@ mod tests {
             mu: 0.5,
             visc_n: 0.0,
             visc_s: 0.0,
+            cs_over_cn: -1.0,
         };
         let n = DVec3::Z;
         // Fn = 100 N; a shear displacement of 1e-4 m asks for 100 N > 50 N.
-        let o = contact_force(&c, 1e-4, 1.0, 1.0, n, DVec3::new(1e-4, 0.0, 0.0), DVec3::ZERO, 1.0);
+        let o = contact_force(
+            &c,
+            1e-4,
+            1.0,
+            1.0,
+            n,
+            DVec3::new(1e-4, 0.0, 0.0),
+            DVec3::ZERO,
+            1.0,
+        );
         assert!(o.sliding);
         assert!((o.fs.length() - 50.0).abs() < 1e-9);
         // From zero stored force to the cap: the spring did −½(0 + F)·Δu on the slip and
         // stores ½F²/k, so the loss is ½·50·1e-4 − ½·50²/1e6.
         let expect = 0.5 * 50.0 * 1e-4 - 0.5 * 50.0f64.powi(2) / 1e6;
-        assert!((o.friction_loss - expect).abs() < 1e-12, "{}", o.friction_loss);
-        let o = contact_force(&c, 1e-4, 1.0, 1.0, n, DVec3::new(4e-5, 0.0, 0.0), DVec3::ZERO, 1.0);
+        assert!(
+            (o.friction_loss - expect).abs() < 1e-12,
+            "{}",
+            o.friction_loss
+        );
+        let o = contact_force(
+            &c,
+            1e-4,
+            1.0,
+            1.0,
+            n,
+            DVec3::new(4e-5, 0.0, 0.0),
+            DVec3::ZERO,
+            1.0,
+        );
         assert!(!o.sliding);
         assert!((o.fs.x + 40.0).abs() < 1e-9);
     }

@@ -131,11 +131,16 @@ impl ContactLaw {
 pub enum ViscousDamping {
     None,
     /// Fractions of critical damping: c = 2ζ√(m* k) with the tangent stiffness.
-    Ratio { normal: f64, shear: f64 },
+    Ratio {
+        normal: f64,
+        shear: f64,
+    },
     /// From a restitution coefficient e ∈ (0, 1]: β = −ln e / √(ln²e + π²).
     /// Linear law: c = 2β√(m* k) (exact restitution of the linear oscillator).
     /// Hertz laws: c = 2√(5/6) β √(m* S) with S = tangent stiffness (LIGGGHTS form).
-    Restitution { e: f64 },
+    Restitution {
+        e: f64,
+    },
 }
 
 /// How the step size is chosen (physics.md §2.3).

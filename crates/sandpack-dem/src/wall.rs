@@ -98,7 +98,7 @@ impl Wall {
                         reason: "must be perpendicular to the normal",
                     });
                 }
-                if !centre.is_finite() || !(half_u > 0.0) || !(half_v > 0.0) {
+                if !centre.is_finite() || !positive(half_u) || !positive(half_v) {
                     return Err(DemError::BadWall {
                         field: "half_u/half_v",
                         reason: "centre finite and half sizes > 0",
@@ -112,7 +112,7 @@ impl Wall {
                 half_height,
             } => {
                 unit(axis, "axis")?;
-                if !centre.is_finite() || !(radius > 0.0) || !(half_height > 0.0) {
+                if !centre.is_finite() || !positive(radius) || !positive(half_height) {
                     return Err(DemError::BadWall {
                         field: "radius/half_height",
                         reason: "centre finite and sizes > 0",
@@ -212,4 +212,9 @@ impl Wall {
             WallShape::CylinderInside { centre, radius, .. } => (centre, radius),
         }
     }
+}
+
+/// Finite and > 0.
+fn positive(v: f64) -> bool {
+    v.is_finite() && v > 0.0
 }

@@ -46,12 +46,16 @@ pub(crate) struct PairSlot {
     pub flags: u8,
 }
 
-/// Per-step output of a pair: force on B, torques on A and B.
+/// Per-step output of a pair: force on B and the torque direction −n × F_s, whose lever
+/// arms la, lb (centre to contact point) give the torques on A and B. One cache line, so
+/// the per-particle gather reads one line per contact.
 #[derive(Debug, Clone, Copy, Default)]
+#[repr(C, align(64))]
 pub(crate) struct PairOut {
     f: DVec3,
-    ta: DVec3,
-    tb: DVec3,
+    tq: DVec3,
+    la: f64,
+    lb: f64,
 }
 
 /// Contact history that only bonded or rolling-resistant runs need.
@@ -170,6 +174,8 @@ pub struct StageTimes {
 #[derive(Default)]
 pub(crate) struct Scratch {
     pub out: Vec<PairOut>,
+    /// Contact moments on B (rolling resistance, bonds), only when extras are in use.
+    pub mout: Vec<DVec3>,
     pub wout: Vec<WallOut>,
     pub table: Vec<PairConst>,
     pub wtable: Vec<PairConst>,
@@ -342,13 +348,13 @@ impl World {
                 allowed: "< 2^30 particles",
             });
         }
-        let m = mat.density * 4.0 / 3.0 * std::f64::consts::PI * radius.powi(3)
+        let m = mat.density * 4.0 / 3.0
+            * std::f64::consts::PI
+            * radius.powi(3)
             * self.params.density_scaling;
         let id = self.core.next_id;
         self.core.next_id += 1;
-        self.core
-            .id_to_index
-            .push(self.particles.len() as u32);
+        self.core.id_to_index.push(self.particles.len() as u32);
         self.particles.push(id, pos, radius, m, material);
         self.core.rebuild_needed = true;
         self.core.dt_valid = false;
@@ -405,7 +411,9 @@ impl World {
             });
         }
         let mat = &self.materials[self.particles.material[index] as usize];
-        let m = mat.density * 4.0 / 3.0 * std::f64::consts::PI * r.powi(3)
+        let m = mat.density * 4.0 / 3.0
+            * std::f64::consts::PI
+            * r.powi(3)
             * self.params.density_scaling;
         self.particles.radius[index] = r;
         self.particles.mass[index] = m;
@@ -663,7 +671,11 @@ impl World {
         Ok(())
     }
 
-    pub fn run(&mut self, steps: u64, controllers: &mut [&mut dyn Controller]) -> Result<(), DemError> {
+    pub fn run(
+        &mut self,
+        steps: u64,
+        controllers: &mut [&mut dyn Controller],
+    ) -> Result<(), DemError> {
         for _ in 0..steps {
             self.step(controllers)?;
         }
@@ -694,7 +706,11 @@ impl World {
         let has_extras = !self.core.extras.is_empty();
         let core = &mut self.core;
 
-        let body = |slots: &mut [PairSlot], outs: &mut [PairOut], extras: &mut [Extra], base: usize| {
+        let body = |slots: &mut [PairSlot],
+                    outs: &mut [PairOut],
+                    extras: &mut [Extra],
+                    mouts: &mut [DVec3],
+                    base: usize| {
             let mut acc = ChunkAcc::default();
             for k in 0..slots.len() {
                 let s = &mut slots[k];
@@ -716,18 +732,21 @@ impl World {
                         }
                     }
                     outs[k] = PairOut::default();
+                    if has_extras {
+                        mouts[k] = DVec3::ZERO;
+                    }
                     continue;
                 }
                 let dist = dist2.sqrt();
-                let nrm = d / dist;
+                let nrm = d * (1.0 / dist);
                 let delta = sumr - dist;
                 let la = ra - 0.5 * delta;
                 let lb = rb - 0.5 * delta;
                 let (wa, wb) = (p.spin[i], p.spin[j]);
                 let v = (p.vel[j] - wb.cross(nrm) * lb) - (p.vel[i] + wa.cross(nrm) * la);
                 let mut f = DVec3::ZERO;
-                let mut ta = DVec3::ZERO;
-                let mut tb = DVec3::ZERO;
+                let mut ft = DVec3::ZERO;
+                let mut moment = DVec3::ZERO;
                 let (ma, mb) = (p.material[i] as usize, p.material[j] as usize);
                 if delta > 0.0 {
                     if s.flags & ACTIVE == 0 {
@@ -751,9 +770,7 @@ impl World {
                     s.fn_ = o.fn_elastic;
                     s.flags = if o.sliding { ACTIVE | SLIDING } else { ACTIVE };
                     f = nrm * o.fn_total + o.fs_total;
-                    let tq = -nrm.cross(o.fs_total);
-                    ta = tq * la;
-                    tb = tq * lb;
+                    ft = o.fs_total;
                     acc.elastic += o.elastic_energy;
                     acc.friction += o.friction_loss;
                     acc.viscous += o.viscous_loss;
@@ -770,9 +787,7 @@ impl World {
                             inertia_eff: ia * ib / (ia + ib),
                             dt,
                         };
-                        let m = rolling::rolling_update(&mut extras[k].rolling, rp, &kin);
-                        tb += m;
-                        ta -= m;
+                        moment += rolling::rolling_update(&mut extras[k].rolling, rp, &kin);
                     }
                 } else if s.flags != 0 {
                     s.flags = 0;
@@ -799,9 +814,8 @@ impl World {
                             moment_on_b,
                         } => {
                             f += force_on_b;
-                            let tq = -nrm.cross(force_on_b);
-                            ta += tq * la - moment_on_b;
-                            tb += tq * lb + moment_on_b;
+                            ft += force_on_b;
+                            moment += moment_on_b;
                         }
                         BondOutcome::Broken {
                             mode,
@@ -816,26 +830,35 @@ impl World {
                 }
                 if has_extras {
                     extras[k].prev_n = nrm;
+                    mouts[k] = moment;
                 }
-                outs[k] = PairOut { f, ta, tb };
+                outs[k] = PairOut {
+                    f,
+                    tq: -nrm.cross(ft),
+                    la,
+                    lb,
+                };
             }
             acc
         };
 
         if has_extras {
+            sc.mout.resize(np, DVec3::ZERO);
             core.slots
                 .par_chunks_mut(CHUNK)
                 .zip(sc.out.par_chunks_mut(CHUNK))
                 .zip(core.extras.par_chunks_mut(CHUNK))
+                .zip(sc.mout.par_chunks_mut(CHUNK))
                 .enumerate()
-                .map(|(c, ((s, o), e))| body(s, o, e, c * CHUNK))
+                .map(|(c, (((s, o), e), m))| body(s, o, e, m, c * CHUNK))
                 .collect_into_vec(&mut sc.acc);
         } else {
+            sc.mout.clear();
             core.slots
                 .par_chunks_mut(CHUNK)
                 .zip(sc.out.par_chunks_mut(CHUNK))
                 .enumerate()
-                .map(|(c, (s, o))| body(s, o, &mut [], c * CHUNK))
+                .map(|(c, (s, o))| body(s, o, &mut [], &mut [], c * CHUNK))
                 .collect_into_vec(&mut sc.acc);
         }
 
@@ -937,6 +960,8 @@ impl World {
         let t_gather = std::time::Instant::now();
         // Gather per particle in CSR order; add gravity on the true mass.
         let out = &sc.out;
+        let mout = &sc.mout;
+        let has_m = !mout.is_empty();
         let wout = &sc.wout;
         let csr_start = &core.csr_start;
         let csr = &core.csr;
@@ -959,13 +984,20 @@ impl World {
                             f += o.f;
                             t += o.t;
                         } else {
-                            let o = &out[(e >> 1) as usize];
+                            let k = (e >> 1) as usize;
+                            let o = &out[k];
                             if e & 1 == 0 {
                                 f -= o.f;
-                                t += o.ta;
+                                t += o.tq * o.la;
+                                if has_m {
+                                    t -= mout[k];
+                                }
                             } else {
                                 f += o.f;
-                                t += o.tb;
+                                t += o.tq * o.lb;
+                                if has_m {
+                                    t += mout[k];
+                                }
                             }
                         }
                     }
@@ -1325,6 +1357,7 @@ impl World {
             + s.wout.capacity() * std::mem::size_of::<WallOut>()
     }
 
+    #[allow(clippy::too_many_arguments)]
     pub(crate) fn from_parts(
         particles: Particles,
         walls: Vec<Wall>,
@@ -1355,4 +1388,3 @@ impl World {
         })
     }
 }
-

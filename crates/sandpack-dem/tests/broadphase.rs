@@ -23,7 +23,11 @@ fn contact_set_equals_brute_force() {
         w.add_particle(c, r, m).unwrap();
     }
     for v in w.particles.vel.iter_mut() {
-        *v = DVec3::new(rng.uniform() - 0.5, rng.uniform() - 0.5, rng.uniform() - 0.5) * 0.5;
+        *v = DVec3::new(
+            rng.uniform() - 0.5,
+            rng.uniform() - 0.5,
+            rng.uniform() - 0.5,
+        ) * 0.5;
     }
     let (rmin, rmax) = w
         .particles
@@ -34,7 +38,12 @@ fn contact_set_equals_brute_force() {
     let mut checked_nonempty = 0;
     for s in 0..600 {
         let before: HashMap<u64, (DVec3, f64)> = (0..w.particles.len())
-            .map(|i| (w.particles.id[i], (w.particles.pos[i], w.particles.radius[i])))
+            .map(|i| {
+                (
+                    w.particles.id[i],
+                    (w.particles.pos[i], w.particles.radius[i]),
+                )
+            })
             .collect();
         w.step(&mut []).unwrap();
         if s % 20 != 0 {

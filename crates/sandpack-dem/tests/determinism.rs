@@ -28,7 +28,11 @@ fn setup(threads: usize) -> World {
     fill_lattice(&mut w, m, l, 0.22e-3, 0.3e-3, 1500, &mut rng);
     assert!(w.particles.pos.iter().all(|p| p.z < l.z - 0.3e-3));
     for v in w.particles.vel.iter_mut() {
-        *v = DVec3::new(rng.uniform() - 0.5, rng.uniform() - 0.5, rng.uniform() - 0.5) * 0.3;
+        *v = DVec3::new(
+            rng.uniform() - 0.5,
+            rng.uniform() - 0.5,
+            rng.uniform() - 0.5,
+        ) * 0.3;
     }
     w
 }

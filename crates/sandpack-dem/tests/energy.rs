@@ -25,15 +25,24 @@ fn pack(friction: f64, local_damping: f64, safety: f64) -> World {
         for iy in 0..6 {
             for ix in 0..6 {
                 let c = DVec3::new(ix as f64, iy as f64, iz as f64) * 1.5e-3 + DVec3::splat(1.0e-3);
-                w.add_particle(c, 0.72e-3 + 0.06e-3 * rng.uniform(), m).unwrap();
+                w.add_particle(c, 0.72e-3 + 0.06e-3 * rng.uniform(), m)
+                    .unwrap();
             }
         }
     }
     for v in w.particles.vel.iter_mut() {
-        *v = DVec3::new(rng.uniform() - 0.5, rng.uniform() - 0.5, rng.uniform() - 0.5) * 0.2;
+        *v = DVec3::new(
+            rng.uniform() - 0.5,
+            rng.uniform() - 0.5,
+            rng.uniform() - 0.5,
+        ) * 0.2;
     }
     for s in w.particles.spin.iter_mut() {
-        *s = DVec3::new(rng.uniform() - 0.5, rng.uniform() - 0.5, rng.uniform() - 0.5) * 100.0;
+        *s = DVec3::new(
+            rng.uniform() - 0.5,
+            rng.uniform() - 0.5,
+            rng.uniform() - 0.5,
+        ) * 100.0;
     }
     w
 }
@@ -52,7 +61,10 @@ fn conservative_pack_keeps_its_energy() {
         worst = worst.max(((e.kinetic + e.elastic) - t0).abs() / t0);
         contacts = contacts.max(w.contact_records().len());
     }
-    assert!(contacts > 200, "the pack must be colliding ({contacts} contacts)");
+    assert!(
+        contacts > 200,
+        "the pack must be colliding ({contacts} contacts)"
+    );
     eprintln!("worst relative energy change {worst:e}, {contacts} contacts");
     assert!(worst < 1e-4, "relative energy change {worst:e}");
 }
@@ -69,7 +81,10 @@ fn damped_frictional_pack_loses_energy_and_ledger_balances() {
         w.step(&mut []).unwrap();
         let e = w.energy();
         let mech = e.kinetic + e.elastic;
-        assert!(mech <= prev + 1e-6 * mech0, "energy rose: {prev:e} -> {mech:e}");
+        assert!(
+            mech <= prev + 1e-6 * mech0,
+            "energy rose: {prev:e} -> {mech:e}"
+        );
         prev = mech;
     }
     let e = w.energy();

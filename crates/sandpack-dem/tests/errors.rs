@@ -14,7 +14,9 @@ fn bad_materials_are_named() {
             friction: 0.5,
         })
         .unwrap_err();
-    assert!(matches!(e, DemError::OutOfRange { field: "elasticity.kn", value, .. } if value == 0.0));
+    assert!(
+        matches!(e, DemError::OutOfRange { field: "elasticity.kn", value, .. } if value == 0.0)
+    );
     let e = w
         .add_material(Material {
             density: 2650.0,
@@ -34,7 +36,13 @@ fn bad_materials_are_named() {
             friction: 0.5,
         })
         .unwrap_err();
-    assert!(matches!(e, DemError::OutOfRange { field: "elasticity.poisson", .. }));
+    assert!(matches!(
+        e,
+        DemError::OutOfRange {
+            field: "elasticity.poisson",
+            ..
+        }
+    ));
     // Linear elasticity under a Hertz law.
     let e = w
         .add_material(Material {
@@ -50,7 +58,9 @@ fn bad_materials_are_named() {
 fn bad_particles_and_time_step_are_named() {
     let el = Elasticity::Linear { kn: 1e5, ks: 1e5 };
     let (mut w, m) = world(params(ContactLaw::Linear, 1.0), el, 0.5, 2650.0);
-    let e = w.add_particle(DVec3::new(f64::NAN, 0.0, 0.0), 1e-3, m).unwrap_err();
+    let e = w
+        .add_particle(DVec3::new(f64::NAN, 0.0, 0.0), 1e-3, m)
+        .unwrap_err();
     assert!(matches!(e, DemError::NotFinite { field: "pos.x", .. }));
     let e = w.add_particle(DVec3::ZERO, -1e-3, m).unwrap_err();
     assert!(matches!(e, DemError::OutOfRange { field: "radius", value, .. } if value == -1e-3));
@@ -75,6 +85,9 @@ fn bad_particles_and_time_step_are_named() {
     p.local_damping = 1.5;
     assert!(matches!(
         World::new(p).unwrap_err(),
-        DemError::OutOfRange { field: "local_damping", .. }
+        DemError::OutOfRange {
+            field: "local_damping",
+            ..
+        }
     ));
 }

@@ -12,9 +12,7 @@
 
 mod common;
 use common::*;
-use sandpack_dem::{
-    ContactLaw, Controller, DVec3, Elasticity, FLAG_FIXED_SPIN, TimeStep, World,
-};
+use sandpack_dem::{ContactLaw, Controller, DVec3, Elasticity, FLAG_FIXED_SPIN, TimeStep, World};
 
 const R: f64 = 1e-3;
 const RHO: f64 = 2650.0;
@@ -40,7 +38,8 @@ fn floor_world(local_damping: f64) -> World {
     let mass = RHO * 4.0 / 3.0 * std::f64::consts::PI * R.powi(3);
     // Start at the static overlap m g / K (wall and ball springs in series: K/2).
     let delta = mass * GRAV / (K / 2.0);
-    w.add_particle(DVec3::new(0.0, 0.0, R - delta), R, m).unwrap();
+    w.add_particle(DVec3::new(0.0, 0.0, R - delta), R, m)
+        .unwrap();
     w
 }
 
@@ -55,9 +54,16 @@ fn sticks_below_and_slides_above_the_coulomb_limit() {
     let mut pull = Pull(0.9 * fmax);
     w.run(20_000, &mut [&mut pull]).unwrap();
     let x = w.particles.pos[0].x;
-    assert!(x.abs() < 2.0 * 0.9 * fmax / (K / 2.0), "stuck sphere moved {x}");
-    assert!(w.particles.vel[0].x.abs() < 1e-6, "v {}", w.particles.vel[0].x);
-    assert!(w.sliding_fraction() == 0.0 && w.contact_records()[0].sliding == false);
+    assert!(
+        x.abs() < 2.0 * 0.9 * fmax / (K / 2.0),
+        "stuck sphere moved {x}"
+    );
+    assert!(
+        w.particles.vel[0].x.abs() < 1e-6,
+        "v {}",
+        w.particles.vel[0].x
+    );
+    assert!(w.sliding_fraction() == 0.0 && !w.contact_records()[0].sliding);
 
     // Slide: acceleration (F − μ m g)/m, measured over a stretch of steady sliding.
     let mut w = floor_world(0.0);

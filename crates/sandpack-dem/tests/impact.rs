@@ -53,7 +53,14 @@ struct Impact {
 }
 
 /// Run a head-on impact; `wall` selects sphere-on-wall instead of two spheres.
-fn run(law: ContactLaw, el: Elasticity, visc: ViscousDamping, v: f64, dt: f64, wall: bool) -> Impact {
+fn run(
+    law: ContactLaw,
+    el: Elasticity,
+    visc: ViscousDamping,
+    v: f64,
+    dt: f64,
+    wall: bool,
+) -> Impact {
     let mut p = params(law, dt);
     p.viscous = visc;
     p.time_step = sandpack_dem::TimeStep::Fixed {
@@ -72,7 +79,9 @@ fn run(law: ContactLaw, el: Elasticity, visc: ViscousDamping, v: f64, dt: f64, w
         w.particles.vel[i] = DVec3::new(0.0, 0.0, -v);
     } else {
         let ia = w.add_particle(DVec3::new(0.0, 0.0, 0.0), R, m).unwrap();
-        b = w.add_particle(DVec3::new(0.0, 0.0, 2.0 * R + gap), R, m).unwrap();
+        b = w
+            .add_particle(DVec3::new(0.0, 0.0, 2.0 * R + gap), R, m)
+            .unwrap();
         a = Some(ia);
         let i = w.index_of(ia).unwrap();
         w.particles.vel[i] = DVec3::new(0.0, 0.0, 0.5 * v);
@@ -127,7 +136,14 @@ fn hertz_two_spheres_and_sphere_on_wall() {
         };
         let (dmax, tc) = hertz_theory(m_eff, r_eff, e_star, v);
         let dt = tc / 200.0;
-        let r1 = run(ContactLaw::HertzMindlin, hertz(), ViscousDamping::None, v, dt, wall);
+        let r1 = run(
+            ContactLaw::HertzMindlin,
+            hertz(),
+            ViscousDamping::None,
+            v,
+            dt,
+            wall,
+        );
         assert!(
             (r1.max_overlap / dmax - 1.0).abs() < 0.01,
             "wall={wall}: δmax {} vs {dmax}",
@@ -140,7 +156,14 @@ fn hertz_two_spheres_and_sphere_on_wall() {
         );
         let err1 = (r1.rebound / v - 1.0).abs();
         assert!(err1 < 1e-4, "wall={wall}: rebound error {err1}");
-        let r2 = run(ContactLaw::HertzMindlin, hertz(), ViscousDamping::None, v, dt / 2.0, wall);
+        let r2 = run(
+            ContactLaw::HertzMindlin,
+            hertz(),
+            ViscousDamping::None,
+            v,
+            dt / 2.0,
+            wall,
+        );
         let err2 = (r2.rebound / v - 1.0).abs();
         let ratio = err1 / err2;
         assert!(
@@ -160,8 +183,16 @@ fn simplified_hertz_wall_matches_rigid_flat() {
         wall_overlap_factor: 2.0,
     };
     let r = run(law, hertz(), ViscousDamping::None, v, tc / 200.0, true);
-    assert!((r.max_overlap / dmax - 1.0).abs() < 0.01, "{} vs {dmax}", r.max_overlap);
-    assert!((r.duration / tc - 1.0).abs() < 0.01, "{} vs {tc}", r.duration);
+    assert!(
+        (r.max_overlap / dmax - 1.0).abs() < 0.01,
+        "{} vs {dmax}",
+        r.max_overlap
+    );
+    assert!(
+        (r.duration / tc - 1.0).abs() < 0.01,
+        "{} vs {tc}",
+        r.duration
+    );
 }
 
 #[test]
@@ -171,8 +202,19 @@ fn linear_duration_and_viscous_restitution() {
     let kn = k / 2.0; // two equal balls in series
     let m_eff = 0.5 * mass();
     let tc = std::f64::consts::PI * (m_eff / kn).sqrt();
-    let r = run(ContactLaw::Linear, el, ViscousDamping::None, 0.1, tc / 200.0, false);
-    assert!((r.duration / tc - 1.0).abs() < 0.01, "{} vs {tc}", r.duration);
+    let r = run(
+        ContactLaw::Linear,
+        el,
+        ViscousDamping::None,
+        0.1,
+        tc / 200.0,
+        false,
+    );
+    assert!(
+        (r.duration / tc - 1.0).abs() < 0.01,
+        "{} vs {tc}",
+        r.duration
+    );
     assert!((r.rebound / 0.1 - 1.0).abs() < 0.01);
     for zeta in [0.05, 0.2, 0.5] {
         let visc = ViscousDamping::Ratio {
@@ -196,5 +238,9 @@ fn linear_duration_and_viscous_restitution() {
         tc / 400.0,
         false,
     );
-    assert!((r.rebound / 0.1 / 0.5 - 1.0).abs() < 0.01, "e {}", r.rebound / 0.1);
+    assert!(
+        (r.rebound / 0.1 / 0.5 - 1.0).abs() < 0.01,
+        "e {}",
+        r.rebound / 0.1
+    );
 }

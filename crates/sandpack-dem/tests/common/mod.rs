@@ -2,8 +2,8 @@
 #![allow(dead_code)]
 
 use sandpack_dem::{
-    ContactLaw, DVec3, Elasticity, Material, SimParams, TimeStep, ViscousDamping, Wall,
-    WallShape, World,
+    ContactLaw, DVec3, Elasticity, Material, SimParams, TimeStep, ViscousDamping, Wall, WallShape,
+    World,
 };
 
 pub const G: f64 = 30e9;
