@@ -8,10 +8,17 @@
 //! value is range-checked in [`ExperimentFile::resolve`] with an error that names the key, the
 //! value and the allowed range. Units are converted by one function, [`quantity`].
 
+use sandpack_dem::bond::BondParams;
+use sandpack_dem::rolling::RollingParams;
+use sandpack_dem::spin_curb::CurbMode;
+use sandpack_dem::{ContactLaw, Elasticity, Material, SimParams, TimeStep, ViscousDamping};
 use serde::{Deserialize, Serialize};
 
 use crate::membrane::{CorrectionUse, MembraneCorrection, MembraneParams, MembraneScheme};
-use crate::procedure::{ConsolidationParams, Lateral, Loading, OutputParams, ProcedureConfig, ProcedureKind, ShearParams, StressTarget};
+use crate::procedure::{
+    ConsolidationParams, Lateral, Loading, OutputParams, ProcedureConfig, ProcedureKind,
+    ShearParams, StressTarget,
+};
 use crate::servo::ServoParams;
 use crate::units::{self, Dim};
 
@@ -31,7 +38,12 @@ pub enum ExperimentError {
     },
 }
 
-fn invalid(key: &str, value: impl std::fmt::Display, reason: &str, allowed: impl Into<String>) -> ExperimentError {
+fn invalid(
+    key: &str,
+    value: impl std::fmt::Display,
+    reason: &str,
+    allowed: impl Into<String>,
+) -> ExperimentError {
     ExperimentError::Invalid {
         key: key.to_string(),
         value: value.to_string(),
@@ -61,24 +73,53 @@ impl std::fmt::Display for Value {
 pub fn quantity(key: &str, v: &Value, dim: Dim) -> Result<f64, ExperimentError> {
     match v {
         Value::Number(x) if dim == Dim::Ratio => Ok(*x),
-        Value::Number(x) => Err(invalid(key, x, "needs a unit", format!("a string such as \"{x} <unit>\" with unit {}", dim.allowed()))),
+        Value::Number(x) => Err(invalid(
+            key,
+            x,
+            "needs a unit",
+            format!(
+                "a string such as \"{x} <unit>\" with unit {}",
+                dim.allowed()
+            ),
+        )),
         Value::Text(s) => units::parse(s, dim).map_err(|e| invalid(key, v, &e, dim.allowed())),
     }
 }
 
 /// Parse and check `lo < x ≤ hi` (or `lo ≤ x` with `lo_inclusive`).
-fn ranged(key: &str, v: &Value, dim: Dim, lo: f64, lo_inclusive: bool, hi: f64, unit_hint: &str) -> Result<f64, ExperimentError> {
+fn ranged(
+    key: &str,
+    v: &Value,
+    dim: Dim,
+    lo: f64,
+    lo_inclusive: bool,
+    hi: f64,
+    unit_hint: &str,
+) -> Result<f64, ExperimentError> {
     let x = quantity(key, v, dim)?;
     check(key, x, v, lo, lo_inclusive, hi, unit_hint)
 }
 
-fn check(key: &str, x: f64, shown: impl std::fmt::Display, lo: f64, lo_inclusive: bool, hi: f64, unit_hint: &str) -> Result<f64, ExperimentError> {
+fn check(
+    key: &str,
+    x: f64,
+    shown: impl std::fmt::Display,
+    lo: f64,
+    lo_inclusive: bool,
+    hi: f64,
+    unit_hint: &str,
+) -> Result<f64, ExperimentError> {
     let ok_lo = if lo_inclusive { x >= lo } else { x > lo };
     if ok_lo && x <= hi && x.is_finite() {
         Ok(x)
     } else {
         let open = if lo_inclusive { "[" } else { "(" };
-        Err(invalid(key, shown, "out of range", format!("{open}{lo}, {hi}] {unit_hint}")))
+        Err(invalid(
+            key,
+            shown,
+            "out of range",
+            format!("{open}{lo}, {hi}] {unit_hint}"),
+        ))
     }
 }
 
@@ -115,8 +156,15 @@ pub struct ExperimentFile {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, tag = "shape", rename_all = "kebab-case")]
 pub enum GeometrySection {
-    Cylinder { diameter: Value, height: Value },
-    Cuboid { width_x: Value, width_y: Value, height: Value },
+    Cylinder {
+        diameter: Value,
+        height: Value,
+    },
+    Cuboid {
+        width_x: Value,
+        width_y: Value,
+        height: Value,
+    },
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -346,8 +394,15 @@ pub struct PermeabilitySection {
 /// Specimen geometry, SI; axis along z, centred on the origin.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub enum Geometry {
-    Cylinder { diameter: f64, height: f64 },
-    Cuboid { width_x: f64, width_y: f64, height: f64 },
+    Cylinder {
+        diameter: f64,
+        height: f64,
+    },
+    Cuboid {
+        width_x: f64,
+        width_y: f64,
+        height: f64,
+    },
 }
 
 impl Geometry {
@@ -358,15 +413,23 @@ impl Geometry {
     }
     pub fn volume(&self) -> f64 {
         match *self {
-            Geometry::Cylinder { diameter, height } => std::f64::consts::PI * diameter * diameter / 4.0 * height,
-            Geometry::Cuboid { width_x, width_y, height } => width_x * width_y * height,
+            Geometry::Cylinder { diameter, height } => {
+                std::f64::consts::PI * diameter * diameter / 4.0 * height
+            }
+            Geometry::Cuboid {
+                width_x,
+                width_y,
+                height,
+            } => width_x * width_y * height,
         }
     }
     /// Diameter for the membrane's 38/D scaling (cuboid: the mean width).
     pub fn diameter(&self) -> f64 {
         match *self {
             Geometry::Cylinder { diameter, .. } => diameter,
-            Geometry::Cuboid { width_x, width_y, .. } => 0.5 * (width_x + width_y),
+            Geometry::Cuboid {
+                width_x, width_y, ..
+            } => 0.5 * (width_x + width_y),
         }
     }
 }
@@ -383,8 +446,17 @@ pub struct Specimen {
 /// Contact elasticity, SI.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub enum Elastic {
-    Linear { kn: f64, ks: f64, wall_kn: f64 },
-    Hertz { shear_modulus: f64, poisson: f64, full: bool, wall_overlap_factor: f64 },
+    Linear {
+        kn: f64,
+        ks: f64,
+        wall_kn: f64,
+    },
+    Hertz {
+        shear_modulus: f64,
+        poisson: f64,
+        full: bool,
+        wall_overlap_factor: f64,
+    },
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -412,8 +484,15 @@ pub struct BondSpec {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub enum RollingSpec {
     None,
-    Curb { crf: u32 },
-    ElasticPlastic { mu_r: f64, stiffness_factor: f64, damping_ratio: f64, twisting: bool },
+    Curb {
+        crf: u32,
+    },
+    ElasticPlastic {
+        mu_r: f64,
+        stiffness_factor: f64,
+        damping_ratio: f64,
+        twisting: bool,
+    },
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -435,7 +514,12 @@ pub struct Experiment {
     pub permeability: Option<PermeabilitySpec>,
 }
 
-const MEDIUM_OTTAWA: [(f64, f64); 4] = [(210e-6, 0.11), (297e-6, 0.24), (420e-6, 0.36), (500e-6, 0.29)];
+const MEDIUM_OTTAWA: [(f64, f64); 4] = [
+    (210e-6, 0.11),
+    (297e-6, 0.24),
+    (420e-6, 0.36),
+    (500e-6, 0.29),
+];
 
 impl ExperimentFile {
     /// Read a TOML text. Syntax errors, unknown keys and missing fields are reported with the
@@ -451,11 +535,51 @@ impl ExperimentFile {
         let bonds = match &self.bonds {
             None => None,
             Some(b) => Some(BondSpec {
-                kn: ranged("bonds.pb_kn", &b.pb_kn, Dim::StiffnessPerArea, 0.0, false, 1e20, "Pa/m")?,
-                ks: ranged("bonds.pb_ks", &b.pb_ks, Dim::StiffnessPerArea, 0.0, true, 1e20, "Pa/m")?,
-                radius_multiplier: check("bonds.radius_multiplier", b.radius_multiplier.unwrap_or(1.0), b.radius_multiplier.unwrap_or(1.0), 0.0, false, 2.0, "")?,
-                tensile_strength: ranged("bonds.tensile_strength", &b.tensile_strength, Dim::Pressure, 0.0, true, 1e12, "Pa")?,
-                shear_strength: ranged("bonds.shear_strength", &b.shear_strength, Dim::Pressure, 0.0, true, 1e12, "Pa")?,
+                kn: ranged(
+                    "bonds.pb_kn",
+                    &b.pb_kn,
+                    Dim::StiffnessPerArea,
+                    0.0,
+                    false,
+                    1e20,
+                    "Pa/m",
+                )?,
+                ks: ranged(
+                    "bonds.pb_ks",
+                    &b.pb_ks,
+                    Dim::StiffnessPerArea,
+                    0.0,
+                    true,
+                    1e20,
+                    "Pa/m",
+                )?,
+                radius_multiplier: check(
+                    "bonds.radius_multiplier",
+                    b.radius_multiplier.unwrap_or(1.0),
+                    b.radius_multiplier.unwrap_or(1.0),
+                    0.0,
+                    false,
+                    2.0,
+                    "",
+                )?,
+                tensile_strength: ranged(
+                    "bonds.tensile_strength",
+                    &b.tensile_strength,
+                    Dim::Pressure,
+                    0.0,
+                    true,
+                    1e12,
+                    "Pa",
+                )?,
+                shear_strength: ranged(
+                    "bonds.shear_strength",
+                    &b.shear_strength,
+                    Dim::Pressure,
+                    0.0,
+                    true,
+                    1e12,
+                    "Pa",
+                )?,
                 install: b.install,
             }),
         };
@@ -469,13 +593,22 @@ impl ExperimentFile {
         let allowed_lateral = match (kind, geometry) {
             (ProcedureKind::Oedometer, Geometry::Cylinder { .. }) => lateral == Lateral::RigidWall,
             (ProcedureKind::Triaxial, Geometry::Cylinder { .. }) => lateral == Lateral::Membrane,
-            (ProcedureKind::TrueTriaxial, Geometry::Cuboid { .. }) => matches!(lateral, Lateral::Membrane | Lateral::ServoWalls),
+            (ProcedureKind::TrueTriaxial, Geometry::Cuboid { .. }) => {
+                matches!(lateral, Lateral::Membrane | Lateral::ServoWalls)
+            }
             _ => false,
         };
         if !allowed_lateral {
             return Err(invalid(
                 "procedure/lateral/specimen.geometry",
-                format!("{kind:?} with {lateral:?} on a {}", if matches!(geometry, Geometry::Cylinder { .. }) { "cylinder" } else { "cuboid" }),
+                format!(
+                    "{kind:?} with {lateral:?} on a {}",
+                    if matches!(geometry, Geometry::Cylinder { .. }) {
+                        "cylinder"
+                    } else {
+                        "cuboid"
+                    }
+                ),
                 "not a valid combination",
                 "oedometer: cylinder + rigid-wall; triaxial: cylinder + membrane; true-triaxial: cuboid + membrane or servo-walls",
             ));
@@ -486,10 +619,26 @@ impl ExperimentFile {
         let membrane = self.resolve_membrane(geometry)?;
         let permeability = match &self.permeability {
             Some(p) if p.enabled => Some(PermeabilitySpec {
-                control_radius: check("permeability.control_radius", p.control_radius.unwrap_or(12.0), p.control_radius.unwrap_or(12.0), 1.0, true, 1000.0, "maximum radii")?,
+                control_radius: check(
+                    "permeability.control_radius",
+                    p.control_radius.unwrap_or(12.0),
+                    p.control_radius.unwrap_or(12.0),
+                    1.0,
+                    true,
+                    1000.0,
+                    "maximum radii",
+                )?,
                 conductance: p.conductance.unwrap_or(ConductanceChoice::R4OverD),
                 viscosity: match &p.viscosity {
-                    Some(v) => ranged("permeability.viscosity", v, Dim::Pressure, 0.0, false, 1e6, "Pa (written e.g. \"1e-3 Pa\" for Pa·s)")?,
+                    Some(v) => ranged(
+                        "permeability.viscosity",
+                        v,
+                        Dim::Pressure,
+                        0.0,
+                        false,
+                        1e6,
+                        "Pa (written e.g. \"1e-3 Pa\" for Pa·s)",
+                    )?,
                     None => 1e-3,
                 },
             }),
@@ -521,21 +670,57 @@ impl ExperimentFile {
                 diameter: len("specimen.geometry.diameter", diameter)?,
                 height: len("specimen.geometry.height", height)?,
             },
-            GeometrySection::Cuboid { width_x, width_y, height } => Geometry::Cuboid {
+            GeometrySection::Cuboid {
+                width_x,
+                width_y,
+                height,
+            } => Geometry::Cuboid {
                 width_x: len("specimen.geometry.width_x", width_x)?,
                 width_y: len("specimen.geometry.width_y", width_y)?,
                 height: len("specimen.geometry.height", height)?,
             },
         };
-        let porosity = check("specimen.porosity", s.porosity, s.porosity, 0.2, false, 0.7, "")?;
-        let scale = check("specimen.size_scale", s.size_scale.unwrap_or(1.0), s.size_scale.unwrap_or(1.0), 0.0, false, 1e3, "")?;
+        let porosity = check(
+            "specimen.porosity",
+            s.porosity,
+            s.porosity,
+            0.2,
+            false,
+            0.7,
+            "",
+        )?;
+        let scale = check(
+            "specimen.size_scale",
+            s.size_scale.unwrap_or(1.0),
+            s.size_scale.unwrap_or(1.0),
+            0.0,
+            false,
+            1e3,
+            "",
+        )?;
         let mut bins: Vec<(f64, f64)> = match (&s.distribution, &s.bins) {
             (Some(NamedDistribution::MediumOttawa), None) => MEDIUM_OTTAWA.to_vec(),
             (None, Some(b)) if !b.is_empty() => {
                 let mut out = Vec::with_capacity(b.len());
                 for (k, bin) in b.iter().enumerate() {
-                    let d = ranged(&format!("specimen.bins[{k}].diameter"), &bin.diameter, Dim::Length, 0.0, false, 1.0, "m")?;
-                    let f = check(&format!("specimen.bins[{k}].mass_fraction"), bin.mass_fraction, bin.mass_fraction, 0.0, false, 1.0, "")?;
+                    let d = ranged(
+                        &format!("specimen.bins[{k}].diameter"),
+                        &bin.diameter,
+                        Dim::Length,
+                        0.0,
+                        false,
+                        1.0,
+                        "m",
+                    )?;
+                    let f = check(
+                        &format!("specimen.bins[{k}].mass_fraction"),
+                        bin.mass_fraction,
+                        bin.mass_fraction,
+                        0.0,
+                        false,
+                        1.0,
+                        "",
+                    )?;
                     out.push((d, f));
                 }
                 out
@@ -551,7 +736,12 @@ impl ExperimentFile {
         };
         let total: f64 = bins.iter().map(|b| b.1).sum();
         if (total - 1.0).abs() > 0.01 {
-            return Err(invalid("specimen.bins.mass_fraction", total, "fractions must add up to 1", "a sum within 1 ± 0.01"));
+            return Err(invalid(
+                "specimen.bins.mass_fraction",
+                total,
+                "fractions must add up to 1",
+                "a sum within 1 ± 0.01",
+            ));
         }
         for b in &mut bins {
             b.0 *= scale;
@@ -568,27 +758,78 @@ impl ExperimentFile {
     fn resolve_material(&self) -> Result<MaterialSpec, ExperimentError> {
         let m = &self.material;
         let need = |name: &str, v: &Option<Value>| -> Result<Value, ExperimentError> {
-            v.clone().ok_or_else(|| invalid(&format!("material.{name}"), "missing", "required by this contact law", format!("contact = {:?} needs {name}", m.contact)))
+            v.clone().ok_or_else(|| {
+                invalid(
+                    &format!("material.{name}"),
+                    "missing",
+                    "required by this contact law",
+                    format!("contact = {:?} needs {name}", m.contact),
+                )
+            })
         };
         let elastic = match m.contact {
             ContactChoice::Linear => {
-                let kn = ranged("material.kn", &need("kn", &m.kn)?, Dim::Stiffness, 0.0, false, 1e15, "N/m")?;
-                let ks = ranged("material.ks", &need("ks", &m.ks)?, Dim::Stiffness, 0.0, true, 1e15, "N/m")?;
+                let kn = ranged(
+                    "material.kn",
+                    &need("kn", &m.kn)?,
+                    Dim::Stiffness,
+                    0.0,
+                    false,
+                    1e15,
+                    "N/m",
+                )?;
+                let ks = ranged(
+                    "material.ks",
+                    &need("ks", &m.ks)?,
+                    Dim::Stiffness,
+                    0.0,
+                    true,
+                    1e15,
+                    "N/m",
+                )?;
                 let wall_kn = match &m.wall_stiffness {
-                    Some(v) => ranged("material.wall_stiffness", v, Dim::Stiffness, 0.0, false, 1e15, "N/m")?,
+                    Some(v) => ranged(
+                        "material.wall_stiffness",
+                        v,
+                        Dim::Stiffness,
+                        0.0,
+                        false,
+                        1e15,
+                        "N/m",
+                    )?,
                     None => kn,
                 };
                 Elastic::Linear { kn, ks, wall_kn }
             }
             ContactChoice::HertzMindlin | ContactChoice::FullHertzMindlin => {
-                let g = ranged("material.shear_modulus", &need("shear_modulus", &m.shear_modulus)?, Dim::Pressure, 0.0, false, 1e13, "Pa")?;
-                let nu = m.poisson.ok_or_else(|| invalid("material.poisson", "missing", "required by Hertz–Mindlin", "-1 < ν < 0.5"))?;
+                let g = ranged(
+                    "material.shear_modulus",
+                    &need("shear_modulus", &m.shear_modulus)?,
+                    Dim::Pressure,
+                    0.0,
+                    false,
+                    1e13,
+                    "Pa",
+                )?;
+                let nu = m.poisson.ok_or_else(|| {
+                    invalid(
+                        "material.poisson",
+                        "missing",
+                        "required by Hertz–Mindlin",
+                        "-1 < ν < 0.5",
+                    )
+                })?;
                 if !(nu > -1.0 && nu < 0.5) {
                     return Err(invalid("material.poisson", nu, "out of range", "(-1, 0.5)"));
                 }
                 let wof = m.wall_overlap_factor.unwrap_or(2.0);
                 if wof != 1.0 && wof != 2.0 {
-                    return Err(invalid("material.wall_overlap_factor", wof, "not allowed", "1 or 2"));
+                    return Err(invalid(
+                        "material.wall_overlap_factor",
+                        wof,
+                        "not allowed",
+                        "1 or 2",
+                    ));
                 }
                 Elastic::Hertz {
                     shear_modulus: g,
@@ -603,41 +844,135 @@ impl ExperimentFile {
         let safety = m.time_step_safety.unwrap_or(0.8);
         Ok(MaterialSpec {
             elastic,
-            density: ranged("material.density", &m.density, Dim::Density, 0.0, false, 1e5, "kg/m3")?,
-            friction: check("material.friction", m.friction, m.friction, 0.0, true, 10.0, "")?,
-            wall_friction: check("material.wall_friction", m.wall_friction, m.wall_friction, 0.0, true, 10.0, "")?,
-            local_damping: if (0.0..1.0).contains(&ld) { ld } else { return Err(invalid("material.local_damping", ld, "out of range", "[0, 1)")) },
+            density: ranged(
+                "material.density",
+                &m.density,
+                Dim::Density,
+                0.0,
+                false,
+                1e5,
+                "kg/m3",
+            )?,
+            friction: check(
+                "material.friction",
+                m.friction,
+                m.friction,
+                0.0,
+                true,
+                10.0,
+                "",
+            )?,
+            wall_friction: check(
+                "material.wall_friction",
+                m.wall_friction,
+                m.wall_friction,
+                0.0,
+                true,
+                10.0,
+                "",
+            )?,
+            local_damping: if (0.0..1.0).contains(&ld) {
+                ld
+            } else {
+                return Err(invalid(
+                    "material.local_damping",
+                    ld,
+                    "out of range",
+                    "[0, 1)",
+                ));
+            },
             density_scaling: check("material.density_scaling", ds, ds, 1.0, true, 1e12, "")?,
-            time_step_safety: check("material.time_step_safety", safety, safety, 0.0, false, 1.0, "")?,
+            time_step_safety: check(
+                "material.time_step_safety",
+                safety,
+                safety,
+                0.0,
+                false,
+                1.0,
+                "",
+            )?,
         })
     }
 
     fn resolve_rolling(&self) -> Result<RollingSpec, ExperimentError> {
-        let Some(r) = &self.rolling else { return Ok(RollingSpec::None) };
+        let Some(r) = &self.rolling else {
+            return Ok(RollingSpec::None);
+        };
         match (r.crf, r.law) {
             (Some(crf), None) => {
-                if r.mu_r.is_some() || r.stiffness_factor.is_some() || r.damping_ratio.is_some() || r.twisting.is_some() {
-                    return Err(invalid("rolling", "crf with law parameters", "mu_r/stiffness_factor/damping_ratio/twisting belong to law = \"elastic-plastic\"", "rolling = { crf = 10 } or rolling = { law = \"elastic-plastic\", mu_r = 0.1 }"));
+                if r.mu_r.is_some()
+                    || r.stiffness_factor.is_some()
+                    || r.damping_ratio.is_some()
+                    || r.twisting.is_some()
+                {
+                    return Err(invalid(
+                        "rolling",
+                        "crf with law parameters",
+                        "mu_r/stiffness_factor/damping_ratio/twisting belong to law = \"elastic-plastic\"",
+                        "rolling = { crf = 10 } or rolling = { law = \"elastic-plastic\", mu_r = 0.1 }",
+                    ));
                 }
                 check("rolling.crf", crf as f64, crf, 1.0, true, 1e6, "steps")?;
                 Ok(RollingSpec::Curb { crf })
             }
             (None, Some(RollingLaw::ElasticPlastic)) => {
-                let mu_r = r.mu_r.ok_or_else(|| invalid("rolling.mu_r", "missing", "required by law = \"elastic-plastic\"", "[0, 10]"))?;
+                let mu_r = r.mu_r.ok_or_else(|| {
+                    invalid(
+                        "rolling.mu_r",
+                        "missing",
+                        "required by law = \"elastic-plastic\"",
+                        "[0, 10]",
+                    )
+                })?;
                 Ok(RollingSpec::ElasticPlastic {
                     mu_r: check("rolling.mu_r", mu_r, mu_r, 0.0, true, 10.0, "")?,
-                    stiffness_factor: check("rolling.stiffness_factor", r.stiffness_factor.unwrap_or(2.25), r.stiffness_factor.unwrap_or(2.25), 0.0, true, 1e3, "")?,
-                    damping_ratio: check("rolling.damping_ratio", r.damping_ratio.unwrap_or(0.0), r.damping_ratio.unwrap_or(0.0), 0.0, true, 10.0, "")?,
+                    stiffness_factor: check(
+                        "rolling.stiffness_factor",
+                        r.stiffness_factor.unwrap_or(2.25),
+                        r.stiffness_factor.unwrap_or(2.25),
+                        0.0,
+                        true,
+                        1e3,
+                        "",
+                    )?,
+                    damping_ratio: check(
+                        "rolling.damping_ratio",
+                        r.damping_ratio.unwrap_or(0.0),
+                        r.damping_ratio.unwrap_or(0.0),
+                        0.0,
+                        true,
+                        10.0,
+                        "",
+                    )?,
                     twisting: r.twisting.unwrap_or(false),
                 })
             }
-            _ => Err(invalid("rolling", "both or neither of crf and law", "give exactly one", "rolling = { crf = 10 } or rolling = { law = \"elastic-plastic\", mu_r = 0.1 }")),
+            _ => Err(invalid(
+                "rolling",
+                "both or neither of crf and law",
+                "give exactly one",
+                "rolling = { crf = 10 } or rolling = { law = \"elastic-plastic\", mu_r = 0.1 }",
+            )),
         }
     }
 
-    fn resolve_consolidation(&self, kind: ProcedureKind, geometry: Geometry) -> Result<ConsolidationParams, ExperimentError> {
+    fn resolve_consolidation(
+        &self,
+        kind: ProcedureKind,
+        geometry: Geometry,
+    ) -> Result<ConsolidationParams, ExperimentError> {
         let c = &self.consolidation;
-        let p = |key: &str, v: &Value| ranged(key, v, Dim::Pressure, 0.0, false, 1e9, "Pa (stress must be > 0)");
+        let p = |key: &str, v: &Value| {
+            ranged(
+                key,
+                v,
+                Dim::Pressure,
+                0.0,
+                false,
+                1e9,
+                "Pa (stress must be > 0)",
+            )
+        };
         let iso = match &c.confining {
             Some(v) => Some(p("consolidation.confining", v)?),
             None => None,
@@ -646,7 +981,12 @@ impl ExperimentFile {
             match (v, iso) {
                 (Some(v), _) => p(&format!("consolidation.{key}"), v),
                 (None, Some(x)) => Ok(x),
-                (None, None) => Err(invalid(&format!("consolidation.{key}"), "missing", "no confining and no component given", "confining = \"50 psi\" or sigma_xx/sigma_yy/sigma_zz")),
+                (None, None) => Err(invalid(
+                    &format!("consolidation.{key}"),
+                    "missing",
+                    "no confining and no component given",
+                    "confining = \"50 psi\" or sigma_xx/sigma_yy/sigma_zz",
+                )),
             }
         };
         let target = StressTarget {
@@ -655,16 +995,37 @@ impl ExperimentFile {
             zz: comp("sigma_zz", &c.sigma_zz)?,
         };
         if matches!(geometry, Geometry::Cylinder { .. }) && target.xx != target.yy {
-            return Err(invalid("consolidation.sigma_yy", target.yy, "a cylinder has one lateral stress", format!("equal to sigma_xx = {} Pa", target.xx)));
+            return Err(invalid(
+                "consolidation.sigma_yy",
+                target.yy,
+                "a cylinder has one lateral stress",
+                format!("equal to sigma_xx = {} Pa", target.xx),
+            ));
         }
         let _ = kind;
         let max_target = target.xx.max(target.yy).max(target.zz);
         let increment = match &c.increment {
-            Some(v) => ranged("consolidation.increment", v, Dim::Pressure, 0.0, false, max_target, "Pa (at most the largest target)")?,
+            Some(v) => ranged(
+                "consolidation.increment",
+                v,
+                Dim::Pressure,
+                0.0,
+                false,
+                max_target,
+                "Pa (at most the largest target)",
+            )?,
             None => 3447.0_f64.min(max_target),
         };
         let tol = match &c.tolerance {
-            Some(v) => ranged("consolidation.tolerance", v, Dim::Ratio, 0.0, false, 0.5, "")?,
+            Some(v) => ranged(
+                "consolidation.tolerance",
+                v,
+                Dim::Ratio,
+                0.0,
+                false,
+                0.5,
+                "",
+            )?,
             None => 0.05,
         };
         let ubf = c.unbalanced_force.unwrap_or(0.01);
@@ -672,15 +1033,63 @@ impl ExperimentFile {
         Ok(ConsolidationParams {
             target,
             increment,
-            increment_steps: check("consolidation.increment_steps", c.increment_steps.unwrap_or(1000) as f64, c.increment_steps.unwrap_or(1000), 1.0, true, 1e9, "steps")? as u64,
+            increment_steps: check(
+                "consolidation.increment_steps",
+                c.increment_steps.unwrap_or(1000) as f64,
+                c.increment_steps.unwrap_or(1000),
+                1.0,
+                true,
+                1e9,
+                "steps",
+            )? as u64,
             tolerance: tol,
-            unbalanced_force: check("consolidation.unbalanced_force", ubf, ubf, 0.0, false, 1.0, "")?,
-            check_interval: check("consolidation.check_interval", c.check_interval.unwrap_or(100) as f64, c.check_interval.unwrap_or(100), 1.0, true, 1e9, "steps")? as u64,
-            max_steps: check("consolidation.max_steps", c.max_steps.unwrap_or(5_000_000) as f64, c.max_steps.unwrap_or(5_000_000), 1.0, true, 1e12, "steps")? as u64,
+            unbalanced_force: check(
+                "consolidation.unbalanced_force",
+                ubf,
+                ubf,
+                0.0,
+                false,
+                1.0,
+                "",
+            )?,
+            check_interval: check(
+                "consolidation.check_interval",
+                c.check_interval.unwrap_or(100) as f64,
+                c.check_interval.unwrap_or(100),
+                1.0,
+                true,
+                1e9,
+                "steps",
+            )? as u64,
+            max_steps: check(
+                "consolidation.max_steps",
+                c.max_steps.unwrap_or(5_000_000) as f64,
+                c.max_steps.unwrap_or(5_000_000),
+                1.0,
+                true,
+                1e12,
+                "steps",
+            )? as u64,
             servo: ServoParams {
-                alpha: check("consolidation.servo_alpha", alpha, alpha, 0.0, false, 1.0, "")?,
+                alpha: check(
+                    "consolidation.servo_alpha",
+                    alpha,
+                    alpha,
+                    0.0,
+                    false,
+                    1.0,
+                    "",
+                )?,
                 max_speed: match &c.servo_max_speed {
-                    Some(v) => ranged("consolidation.servo_max_speed", v, Dim::Velocity, 0.0, false, 100.0, "m/s")?,
+                    Some(v) => ranged(
+                        "consolidation.servo_max_speed",
+                        v,
+                        Dim::Velocity,
+                        0.0,
+                        false,
+                        100.0,
+                        "m/s",
+                    )?,
                     None => 1.0,
                 },
             },
@@ -690,14 +1099,51 @@ impl ExperimentFile {
     fn resolve_shear(&self, geometry: Geometry) -> Result<ShearParams, ExperimentError> {
         let s = &self.shear;
         let loading = match &s.rate {
-            Value::Text(t) if units::parse(t, Dim::Velocity).is_ok() => Loading::PlatenSpeed(ranged("shear.rate", &s.rate, Dim::Velocity, 0.0, false, 100.0, "m/s")?),
-            Value::Text(t) if units::parse(t, Dim::StrainRate).is_ok() => Loading::StrainRate(ranged("shear.rate", &s.rate, Dim::StrainRate, 0.0, false, 1e4, "1/s")?),
+            Value::Text(t) if units::parse(t, Dim::Velocity).is_ok() => {
+                Loading::PlatenSpeed(ranged(
+                    "shear.rate",
+                    &s.rate,
+                    Dim::Velocity,
+                    0.0,
+                    false,
+                    100.0,
+                    "m/s",
+                )?)
+            }
+            Value::Text(t) if units::parse(t, Dim::StrainRate).is_ok() => {
+                Loading::StrainRate(ranged(
+                    "shear.rate",
+                    &s.rate,
+                    Dim::StrainRate,
+                    0.0,
+                    false,
+                    1e4,
+                    "1/s",
+                )?)
+            }
             v => {
-                return Err(invalid("shear.rate", v, "not a speed or a strain rate", format!("a platen speed ({}) or a strain rate ({})", Dim::Velocity.allowed(), Dim::StrainRate.allowed())));
+                return Err(invalid(
+                    "shear.rate",
+                    v,
+                    "not a speed or a strain rate",
+                    format!(
+                        "a platen speed ({}) or a strain rate ({})",
+                        Dim::Velocity.allowed(),
+                        Dim::StrainRate.allowed()
+                    ),
+                ));
             }
         };
         let _ = geometry;
-        let axial_strain = ranged("shear.axial_strain", &s.axial_strain, Dim::Ratio, 0.0, false, 0.5, "(at most 50 %)")?;
+        let axial_strain = ranged(
+            "shear.axial_strain",
+            &s.axial_strain,
+            Dim::Ratio,
+            0.0,
+            false,
+            0.5,
+            "(at most 50 %)",
+        )?;
         Ok(ShearParams {
             loading,
             axial_strain,
@@ -711,20 +1157,44 @@ impl ExperimentFile {
             snapshot_strains: None,
         });
         let hi = o.history_interval.unwrap_or(100);
-        check("output.history_interval", hi as f64, hi, 1.0, true, 1e12, "steps")?;
+        check(
+            "output.history_interval",
+            hi as f64,
+            hi,
+            1.0,
+            true,
+            1e12,
+            "steps",
+        )?;
         let snaps = match &o.snapshot_strains {
             Some(v) => {
                 let mut out = Vec::new();
                 for (k, s) in v.iter().enumerate() {
-                    let x = ranged(&format!("output.snapshot_strains[{k}]"), s, Dim::Ratio, 0.0, false, target, "(up to shear.axial_strain)")?;
+                    let x = ranged(
+                        &format!("output.snapshot_strains[{k}]"),
+                        s,
+                        Dim::Ratio,
+                        0.0,
+                        false,
+                        target,
+                        "(up to shear.axial_strain)",
+                    )?;
                     if out.last().is_some_and(|&l| x <= l) {
-                        return Err(invalid(&format!("output.snapshot_strains[{k}]"), s, "not increasing", "strictly increasing strains"));
+                        return Err(invalid(
+                            &format!("output.snapshot_strains[{k}]"),
+                            s,
+                            "not increasing",
+                            "strictly increasing strains",
+                        ));
                     }
                     out.push(x);
                 }
                 out
             }
-            None => [0.02, 0.04, 0.06, 0.08, 0.10].into_iter().filter(|&x| x <= target + 1e-12).collect(),
+            None => [0.02, 0.04, 0.06, 0.08, 0.10]
+                .into_iter()
+                .filter(|&x| x <= target + 1e-12)
+                .collect(),
         };
         Ok(OutputParams {
             history_interval: hi,
@@ -746,8 +1216,16 @@ impl ExperimentFile {
                     CorrectionSection::Named(NamedCorrection::Thesis) => MembraneCorrection::Thesis,
                     CorrectionSection::Named(NamedCorrection::None) => MembraneCorrection::None,
                     CorrectionSection::Polynomial { polynomial_kpa } => {
-                        if polynomial_kpa.is_empty() || polynomial_kpa.len() > 8 || polynomial_kpa.iter().any(|c| !c.is_finite()) {
-                            return Err(invalid("membrane.correction.polynomial_kpa", format!("{polynomial_kpa:?}"), "bad coefficients", "1 to 8 finite coefficients c0, c1, ... (kPa, strain in %)"));
+                        if polynomial_kpa.is_empty()
+                            || polynomial_kpa.len() > 8
+                            || polynomial_kpa.iter().any(|c| !c.is_finite())
+                        {
+                            return Err(invalid(
+                                "membrane.correction.polynomial_kpa",
+                                format!("{polynomial_kpa:?}"),
+                                "bad coefficients",
+                                "1 to 8 finite coefficients c0, c1, ... (kPa, strain in %)",
+                            ));
                         }
                         MembraneCorrection::Polynomial {
                             kpa_per_percent: polynomial_kpa.clone(),
@@ -759,11 +1237,27 @@ impl ExperimentFile {
                 p.correction_use = u;
             }
             if let Some(r) = m.refresh_interval {
-                check("membrane.refresh_interval", r as f64, r, 1.0, true, 1000.0, "steps")?;
+                check(
+                    "membrane.refresh_interval",
+                    r as f64,
+                    r,
+                    1.0,
+                    true,
+                    1000.0,
+                    "steps",
+                )?;
                 p.refresh_interval = r;
             }
             if let Some(t) = m.thickness_factor {
-                p.thickness_factor = check("membrane.thickness_factor", t, t, 0.5, true, 10.0, "maximum radii")?;
+                p.thickness_factor = check(
+                    "membrane.thickness_factor",
+                    t,
+                    t,
+                    0.5,
+                    true,
+                    10.0,
+                    "maximum radii",
+                )?;
             }
         }
         Ok(p)
@@ -771,6 +1265,109 @@ impl ExperimentFile {
 }
 
 impl Experiment {
+    /// Engine parameters: contact law, local damping, time-step safety, density scaling;
+    /// gravity along −z as in the thesis's Dtriaxial.dat.
+    pub fn sim_params(&self) -> SimParams {
+        let law = match self.material.elastic {
+            Elastic::Linear { .. } => ContactLaw::Linear,
+            Elastic::Hertz {
+                full: false,
+                wall_overlap_factor,
+                ..
+            } => ContactLaw::SimplifiedHertzMindlin {
+                wall_overlap_factor,
+            },
+            Elastic::Hertz { full: true, .. } => ContactLaw::HertzMindlin,
+        };
+        SimParams {
+            law,
+            viscous: ViscousDamping::None,
+            local_damping: self.material.local_damping,
+            gravity: glam::DVec3::new(0.0, 0.0, -9.81),
+            time_step: TimeStep::Auto {
+                safety: self.material.time_step_safety,
+            },
+            density_scaling: self.material.density_scaling,
+            ..SimParams::default()
+        }
+    }
+
+    /// The grain material.
+    pub fn material(&self) -> Material {
+        let elasticity = match self.material.elastic {
+            Elastic::Linear { kn, ks, .. } => Elasticity::Linear { kn, ks },
+            Elastic::Hertz {
+                shear_modulus,
+                poisson,
+                ..
+            } => Elasticity::Hertz {
+                shear_modulus,
+                poisson,
+            },
+        };
+        Material {
+            density: self.material.density,
+            elasticity,
+            friction: self.material.friction,
+        }
+    }
+
+    /// Elasticity of the platens and lateral walls (linear: `wall_stiffness`; Hertz: the
+    /// grains' G and ν).
+    pub fn wall_elasticity(&self) -> Elasticity {
+        match self.material.elastic {
+            Elastic::Linear { wall_kn, ks, kn } => Elasticity::Linear {
+                kn: wall_kn,
+                ks: ks * wall_kn / kn,
+            },
+            Elastic::Hertz {
+                shear_modulus,
+                poisson,
+                ..
+            } => Elasticity::Hertz {
+                shear_modulus,
+                poisson,
+            },
+        }
+    }
+
+    /// Parallel-bond parameters for `World::install_bonds`.
+    pub fn bond_params(&self) -> Option<BondParams> {
+        self.bonds.map(|b| BondParams {
+            kn: b.kn,
+            ks: b.ks,
+            radius_multiplier: b.radius_multiplier,
+            tensile_strength: b.tensile_strength,
+            shear_strength: b.shear_strength,
+        })
+    }
+
+    /// Rolling-resistance law parameters for `World::set_rolling`, if that law is chosen.
+    pub fn rolling_params(&self) -> Option<RollingParams> {
+        match self.rolling {
+            RollingSpec::ElasticPlastic {
+                mu_r,
+                stiffness_factor,
+                damping_ratio,
+                twisting,
+            } => Some(RollingParams {
+                mu_r,
+                stiffness_factor,
+                damping_ratio,
+                twisting,
+            }),
+            _ => None,
+        }
+    }
+
+    /// The spin-curbing mode (thesis CRF), if chosen; run it as an extra controller.
+    pub fn curb_mode(&self) -> Option<CurbMode> {
+        match self.rolling {
+            RollingSpec::Curb { crf } => Some(CurbMode::Factor { crf }),
+            _ => None,
+        }
+    }
+
     /// Parse and resolve in one go.
     pub fn from_toml(text: &str) -> Result<Experiment, ExperimentError> {
         ExperimentFile::from_toml(text)?.resolve()
@@ -800,11 +1397,16 @@ impl Experiment {
         let (r, _) = self.radius_range();
         match self.material.elastic {
             Elastic::Linear { kn, .. } => kn,
-            Elastic::Hertz { shear_modulus, poisson, .. } => {
+            Elastic::Hertz {
+                shear_modulus,
+                poisson,
+                ..
+            } => {
                 let t = self.procedure.consolidation.target;
                 let sigma = t.xx.max(t.yy).max(t.zz);
                 let f = sigma * (2.0 * r).powi(2);
-                let e_star = shear_modulus * 2.0 * (1.0 + poisson) / (2.0 * (1.0 - poisson * poisson));
+                let e_star =
+                    shear_modulus * 2.0 * (1.0 + poisson) / (2.0 * (1.0 - poisson * poisson));
                 (6.0 * f * e_star * e_star * (r / 2.0)).cbrt()
             }
         }
@@ -814,7 +1416,9 @@ impl Experiment {
     /// computes the real one (`World::critical_dt`); this is for the summary.
     pub fn time_step_estimate(&self) -> f64 {
         let (r, _) = self.radius_range();
-        let m = self.material.density * self.material.density_scaling * 4.0 / 3.0 * std::f64::consts::PI * r.powi(3);
+        let m = self.material.density * self.material.density_scaling * 4.0 / 3.0
+            * std::f64::consts::PI
+            * r.powi(3);
         self.material.time_step_safety * (m / self.contact_stiffness()).sqrt()
     }
 
@@ -833,7 +1437,8 @@ impl Experiment {
         let t = c.target;
         let ramp = (t.xx.max(t.yy).max(t.zz) / c.increment).ceil() as u64 * c.increment_steps;
         let h = self.specimen.geometry.height();
-        let shear = self.procedure.shear.axial_strain * h / (2.0 * self.platen_speed() * self.time_step_estimate());
+        let shear = self.procedure.shear.axial_strain * h
+            / (2.0 * self.platen_speed() * self.time_step_estimate());
         (ramp, shear.ceil() as u64)
     }
 
@@ -842,17 +1447,43 @@ impl Experiment {
         use std::fmt::Write;
         let mut s = String::new();
         let (rmin, rmax) = self.radius_range();
-        let _ = writeln!(s, "experiment {}: {:?}, lateral {:?}", self.name, self.procedure.kind, self.procedure.lateral);
-        let _ = writeln!(s, "  specimen {:?}, porosity {:.3}, seed {}", self.specimen.geometry, self.specimen.porosity, self.specimen.seed);
-        let _ = writeln!(s, "  grains: radius {:.4e} – {:.4e} m, about {:.0} particles", rmin, rmax, self.particle_estimate());
+        let _ = writeln!(
+            s,
+            "experiment {}: {:?}, lateral {:?}",
+            self.name, self.procedure.kind, self.procedure.lateral
+        );
+        let _ = writeln!(
+            s,
+            "  specimen {:?}, porosity {:.3}, seed {}",
+            self.specimen.geometry, self.specimen.porosity, self.specimen.seed
+        );
+        let _ = writeln!(
+            s,
+            "  grains: radius {:.4e} – {:.4e} m, about {:.0} particles",
+            rmin,
+            rmax,
+            self.particle_estimate()
+        );
         let _ = writeln!(s, "  contact {:?}", self.material.elastic);
         let _ = writeln!(
             s,
             "  friction {} (walls {}), local damping {}, density {} kg/m3 × scaling {}",
-            self.material.friction, self.material.wall_friction, self.material.local_damping, self.material.density, self.material.density_scaling
+            self.material.friction,
+            self.material.wall_friction,
+            self.material.local_damping,
+            self.material.density,
+            self.material.density_scaling
         );
-        let _ = writeln!(s, "  normal contact stiffness at the target stress ≈ {:.3e} N/m", self.contact_stiffness());
-        let _ = writeln!(s, "  time step ≈ {:.3e} s (estimate; the engine computes the critical one)", self.time_step_estimate());
+        let _ = writeln!(
+            s,
+            "  normal contact stiffness at the target stress ≈ {:.3e} N/m",
+            self.contact_stiffness()
+        );
+        let _ = writeln!(
+            s,
+            "  time step ≈ {:.3e} s (estimate; the engine computes the critical one)",
+            self.time_step_estimate()
+        );
         let t = self.procedure.consolidation.target;
         let _ = writeln!(
             s,
@@ -872,7 +1503,11 @@ impl Experiment {
             self.procedure.output.snapshot_strains
         );
         let m = &self.procedure.membrane;
-        let _ = writeln!(s, "  membrane {:?}, σ_bp {:?} used {:?}, refresh every {} steps", m.scheme, m.correction, m.correction_use, m.refresh_interval);
+        let _ = writeln!(
+            s,
+            "  membrane {:?}, σ_bp {:?} used {:?}, refresh every {} steps",
+            m.scheme, m.correction, m.correction_use, m.refresh_interval
+        );
         if let Some(b) = &self.bonds {
             let _ = writeln!(s, "  parallel bonds {b:?}");
         }

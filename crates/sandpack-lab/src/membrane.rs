@@ -119,7 +119,9 @@ impl Default for MembraneParams {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub enum LateralShape {
     /// Cylinder whose axis passes through `centre` (x, y).
-    Cylinder { centre: [f64; 2] },
+    Cylinder {
+        centre: [f64; 2],
+    },
     Cuboid,
 }
 
@@ -185,7 +187,9 @@ impl Widths {
     /// Area of each face at height `h` (cylinder: the whole mantle in slot 0), m².
     pub fn face_areas(&self, shape: LateralShape, h: f64) -> [f64; 4] {
         match shape {
-            LateralShape::Cylinder { .. } => [2.0 * std::f64::consts::PI * self.radius * h, 0.0, 0.0, 0.0],
+            LateralShape::Cylinder { .. } => {
+                [2.0 * std::f64::consts::PI * self.radius * h, 0.0, 0.0, 0.0]
+            }
             LateralShape::Cuboid => {
                 let (ax, ay) = (self.width[1] * h, self.width[0] * h);
                 [ax, ax, ay, ay]
@@ -200,7 +204,12 @@ pub fn hexagon_area(r: f64) -> f64 {
 }
 
 /// Find the boundary particles and measure the lateral surface (thesis `widths`).
-pub fn find_boundary(pos: &[DVec3], radius: &[f64], shape: LateralShape, thickness: f64) -> (Vec<Member>, Widths) {
+pub fn find_boundary(
+    pos: &[DVec3],
+    radius: &[f64],
+    shape: LateralShape,
+    thickness: f64,
+) -> (Vec<Member>, Widths) {
     let mut members = Vec::new();
     let mut w = Widths::default();
     if pos.is_empty() {
@@ -209,13 +218,20 @@ pub fn find_boundary(pos: &[DVec3], radius: &[f64], shape: LateralShape, thickne
     match shape {
         LateralShape::Cylinder { centre } => {
             let rho = |p: DVec3| ((p.x - centre[0]).powi(2) + (p.y - centre[1]).powi(2)).sqrt();
-            let outer = pos.iter().zip(radius).map(|(p, r)| rho(*p) + r).fold(f64::NEG_INFINITY, f64::max);
+            let outer = pos
+                .iter()
+                .zip(radius)
+                .map(|(p, r)| rho(*p) + r)
+                .fold(f64::NEG_INFINITY, f64::max);
             let inner = outer - thickness;
             let mut sum = 0.0;
             for (i, (p, r)) in pos.iter().zip(radius).enumerate() {
                 let d = rho(*p);
                 if d > inner {
-                    members.push(Member { index: i as u32, face: Face::Ring });
+                    members.push(Member {
+                        index: i as u32,
+                        face: Face::Ring,
+                    });
                     sum += d + r;
                 }
             }
@@ -235,21 +251,29 @@ pub fn find_boundary(pos: &[DVec3], radius: &[f64], shape: LateralShape, thickne
             let mut sums = [0.0; 4];
             for (i, (p, r)) in pos.iter().zip(radius).enumerate() {
                 for k in 0..2 {
-                    let (plus, minus) = if k == 0 { (Face::PlusX, Face::MinusX) } else { (Face::PlusY, Face::MinusY) };
+                    let (plus, minus) = if k == 0 {
+                        (Face::PlusX, Face::MinusX)
+                    } else {
+                        (Face::PlusY, Face::MinusY)
+                    };
                     if p[k] > hi[k] - thickness {
-                        members.push(Member { index: i as u32, face: plus });
+                        members.push(Member {
+                            index: i as u32,
+                            face: plus,
+                        });
                         sums[plus.slot()] += p[k] + r;
                         w.counts[plus.slot()] += 1;
                     } else if p[k] < lo[k] + thickness {
-                        members.push(Member { index: i as u32, face: minus });
+                        members.push(Member {
+                            index: i as u32,
+                            face: minus,
+                        });
                         sums[minus.slot()] += p[k] - r;
                         w.counts[minus.slot()] += 1;
                     }
                 }
             }
-            for s in 0..4 {
-                w.faces[s] = sums[s] / w.counts[s].max(1) as f64;
-            }
+            w.faces = std::array::from_fn(|s| sums[s] / w.counts[s].max(1) as f64);
             w.width = [w.faces[0] - w.faces[1], w.faces[2] - w.faces[3]];
         }
     }
@@ -327,7 +351,13 @@ pub struct Membrane {
 }
 
 impl Membrane {
-    pub fn new(params: MembraneParams, shape: LateralShape, pressure: [f64; 2], platens: [usize; 2], r_max: f64) -> Self {
+    pub fn new(
+        params: MembraneParams,
+        shape: LateralShape,
+        pressure: [f64; 2],
+        platens: [usize; 2],
+        r_max: f64,
+    ) -> Self {
         Membrane {
             params,
             shape,
@@ -346,7 +376,9 @@ impl Membrane {
 
     /// `σ_bp` at the current axial strain, Pa.
     pub fn correction_stress(&self) -> f64 {
-        self.params.correction.stress(self.axial_strain, self.params.reference_diameter)
+        self.params
+            .correction
+            .stress(self.axial_strain, self.params.reference_diameter)
     }
 
     /// Lateral stress applied as force on each face: `P` plus `σ_bp` when it is used
@@ -368,11 +400,24 @@ impl Membrane {
     /// Find the boundary again, measure it and recompute the forces.
     pub fn refresh(&mut self, world: &World) {
         let p = &world.particles;
-        let (members, widths) = find_boundary(&p.pos, &p.radius, self.shape, self.params.thickness_factor * self.r_max);
+        let (members, widths) = find_boundary(
+            &p.pos,
+            &p.radius,
+            self.shape,
+            self.params.thickness_factor * self.r_max,
+        );
         self.height = platen_gap(world, self.platens);
         let areas = widths.face_areas(self.shape, self.height);
         self.face_pressure = self.face_pressures();
-        self.forces = boundary_forces(&members, &p.pos, &p.radius, self.shape, self.face_pressure, areas, self.params.scheme);
+        self.forces = boundary_forces(
+            &members,
+            &p.pos,
+            &p.radius,
+            self.shape,
+            self.face_pressure,
+            areas,
+            self.params.scheme,
+        );
         self.members = members
             .iter()
             .map(|m| HeldMember {
@@ -400,7 +445,13 @@ impl Membrane {
             tot[m.face.slot()] += f.length();
         }
         let areas = self.widths.face_areas(self.shape, self.height);
-        std::array::from_fn(|s| if areas[s] > 0.0 { tot[s] / areas[s] } else { 0.0 })
+        std::array::from_fn(|s| {
+            if areas[s] > 0.0 {
+                tot[s] / areas[s]
+            } else {
+                0.0
+            }
+        })
     }
 
     /// Lateral stress the membrane is asked to impose per face (P, plus σ_bp if lateral), Pa.
@@ -411,13 +462,23 @@ impl Membrane {
 
 /// Distance between the bottom and the top platen, m.
 pub fn platen_gap(world: &World, platens: [usize; 2]) -> f64 {
-    let z = |i: usize| world.walls.get(i).and_then(wall_point).map(|p| p.z).unwrap_or(0.0);
+    let z = |i: usize| {
+        world
+            .walls
+            .get(i)
+            .and_then(wall_point)
+            .map(|p| p.z)
+            .unwrap_or(0.0)
+    };
     z(platens[1]) - z(platens[0])
 }
 
 impl Controller for Membrane {
     fn after_forces(&mut self, world: &mut World) {
-        if self.counter.is_multiple_of(self.params.refresh_interval.max(1) as u64) {
+        if self
+            .counter
+            .is_multiple_of(self.params.refresh_interval.max(1) as u64)
+        {
             self.refresh(world);
         }
         self.counter += 1;
@@ -447,7 +508,12 @@ mod tests {
     #[test]
     fn thesis_membrane_stress_table() {
         let c = MembraneCorrection::Thesis;
-        for (e, kpa) in [(0.0, 0.0517), (0.02, 0.3039), (0.10, 1.1767), (0.20, 1.9617)] {
+        for (e, kpa) in [
+            (0.0, 0.0517),
+            (0.02, 0.3039),
+            (0.10, 1.1767),
+            (0.20, 1.9617),
+        ] {
             assert!((c.stress(e, 0.038) / 1000.0 - kpa).abs() < 1e-3, "{e}");
         }
         let scaled = c.stress(0.2, 7.62e-3) / 1000.0;
@@ -471,14 +537,30 @@ mod tests {
         assert!((w.radius - 6.0).abs() < 1e-12);
         let h = 2.0;
         let areas = w.face_areas(shape, h);
-        let f = boundary_forces(&m, &pos, &rad, shape, [100.0, 0.0, 0.0, 0.0], areas, MembraneScheme::Scaled);
+        let f = boundary_forces(
+            &m,
+            &pos,
+            &rad,
+            shape,
+            [100.0, 0.0, 0.0, 0.0],
+            areas,
+            MembraneScheme::Scaled,
+        );
         let total: f64 = f.iter().map(|v| v.length()).sum();
         assert!((total - 100.0 * 2.0 * std::f64::consts::PI * 6.0 * h).abs() < 1e-9);
         // Inward: each force points at the axis.
         for (mm, v) in m.iter().zip(&f) {
             assert!(v.dot(pos[mm.index as usize]) < 0.0);
         }
-        let ft = boundary_forces(&m, &pos, &rad, shape, [100.0, 0.0, 0.0, 0.0], areas, MembraneScheme::Thesis);
+        let ft = boundary_forces(
+            &m,
+            &pos,
+            &rad,
+            shape,
+            [100.0, 0.0, 0.0, 0.0],
+            areas,
+            MembraneScheme::Thesis,
+        );
         assert!((ft[0].length() - 100.0 * hexagon_area(1.0)).abs() < 1e-9);
     }
 
@@ -496,9 +578,27 @@ mod tests {
         assert_eq!(w.counts, [3, 3, 3, 3]);
         assert!(!m.iter().any(|mm| mm.index == 4));
         assert!((w.width[0] - 6.0).abs() < 1e-12 && (w.width[1] - 6.0).abs() < 1e-12);
-        let f = boundary_forces(&m, &pos, &rad, LateralShape::Cuboid, [1.0, 1.0, 3.0, 3.0], w.face_areas(LateralShape::Cuboid, 1.0), MembraneScheme::Scaled);
-        let fx: f64 = m.iter().zip(&f).filter(|(mm, _)| mm.face == Face::PlusX).map(|(_, v)| -v.x).sum();
-        let fy: f64 = m.iter().zip(&f).filter(|(mm, _)| mm.face == Face::PlusY).map(|(_, v)| -v.y).sum();
+        let f = boundary_forces(
+            &m,
+            &pos,
+            &rad,
+            LateralShape::Cuboid,
+            [1.0, 1.0, 3.0, 3.0],
+            w.face_areas(LateralShape::Cuboid, 1.0),
+            MembraneScheme::Scaled,
+        );
+        let fx: f64 = m
+            .iter()
+            .zip(&f)
+            .filter(|(mm, _)| mm.face == Face::PlusX)
+            .map(|(_, v)| -v.x)
+            .sum();
+        let fy: f64 = m
+            .iter()
+            .zip(&f)
+            .filter(|(mm, _)| mm.face == Face::PlusY)
+            .map(|(_, v)| -v.y)
+            .sum();
         assert!((fx - 6.0).abs() < 1e-12 && (fy - 18.0).abs() < 1e-12);
     }
 }

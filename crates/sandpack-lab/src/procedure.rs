@@ -26,7 +26,9 @@ use sandpack_pack::{Boundary, Other, Pack, Snapshot};
 use serde::{Deserialize, Serialize};
 
 use crate::history::{HistoryRow, StageName, inertial_number};
-use crate::membrane::{CorrectionUse, LateralShape, Membrane, MembraneParams, Widths, find_boundary, platen_gap};
+use crate::membrane::{
+    CorrectionUse, LateralShape, Membrane, MembraneParams, Widths, find_boundary, platen_gap,
+};
 use crate::servo::{ServoParams, ServoWall, set_outward_speed, wall_normal_force, wall_point};
 
 /// Which test.
@@ -60,7 +62,11 @@ pub struct StressTarget {
 
 impl StressTarget {
     pub fn isotropic(p: f64) -> Self {
-        StressTarget { xx: p, yy: p, zz: p }
+        StressTarget {
+            xx: p,
+            yy: p,
+            zz: p,
+        }
     }
 }
 
@@ -169,8 +175,14 @@ pub enum LabError {
         ubf: f64,
         ubf_limit: f64,
     },
-    #[error("shear reached shear.max_steps = {steps} at axial strain {strain:.4} (target {target:.4})")]
-    ShearStalled { steps: u64, strain: f64, target: f64 },
+    #[error(
+        "shear reached shear.max_steps = {steps} at axial strain {strain:.4} (target {target:.4})"
+    )]
+    ShearStalled {
+        steps: u64,
+        strain: f64,
+        target: f64,
+    },
 }
 
 /// Where each boundary of the specimen lives in `World::walls`.
@@ -186,15 +198,25 @@ pub struct Rig {
 pub enum LateralRig {
     Membrane,
     /// Rigid cylinder wall index.
-    Cylinder { wall: usize },
+    Cylinder {
+        wall: usize,
+    },
     /// Walls facing +x, −x, +y, −y (their normals point −x, +x, −y, +y into the sample).
-    Walls { walls: [usize; 4] },
+    Walls {
+        walls: [usize; 4],
+    },
 }
 
 impl Rig {
     /// Add the platens (planes touching the lowest and highest particle) and the lateral
     /// walls the procedure needs around the particles of `world`.
-    pub fn install(world: &mut World, kind: ProcedureKind, lateral: Lateral, elasticity: Elasticity, friction: f64) -> Result<Rig, LabError> {
+    pub fn install(
+        world: &mut World,
+        kind: ProcedureKind,
+        lateral: Lateral,
+        elasticity: Elasticity,
+        friction: f64,
+    ) -> Result<Rig, LabError> {
         let p = &world.particles;
         if p.pos.is_empty() {
             return Err(LabError::Invalid {
@@ -211,13 +233,20 @@ impl Rig {
         }
         let c = 0.5 * (lo + hi);
         let cylinder = matches!(kind, ProcedureKind::Oedometer | ProcedureKind::Triaxial);
-        let shape = if cylinder { LateralShape::Cylinder { centre: [c.x, c.y] } } else { LateralShape::Cuboid };
-        let ok = match (kind, lateral) {
-            (ProcedureKind::Oedometer, Lateral::RigidWall) => true,
-            (ProcedureKind::Triaxial, Lateral::Membrane) => true,
-            (ProcedureKind::TrueTriaxial, Lateral::Membrane | Lateral::ServoWalls) => true,
-            _ => false,
+        let shape = if cylinder {
+            LateralShape::Cylinder { centre: [c.x, c.y] }
+        } else {
+            LateralShape::Cuboid
         };
+        let ok = matches!(
+            (kind, lateral),
+            (ProcedureKind::Oedometer, Lateral::RigidWall)
+                | (ProcedureKind::Triaxial, Lateral::Membrane)
+                | (
+                    ProcedureKind::TrueTriaxial,
+                    Lateral::Membrane | Lateral::ServoWalls
+                )
+        );
         if !ok {
             return Err(LabError::Invalid {
                 field: "lateral",
@@ -225,7 +254,9 @@ impl Rig {
                 reason: "oedometer needs rigid-wall, triaxial membrane, true-triaxial membrane or servo-walls",
             });
         }
-        let plane = |point: DVec3, normal: DVec3| Wall::new(WallShape::Plane { point, normal }, elasticity, friction);
+        let plane = |point: DVec3, normal: DVec3| {
+            Wall::new(WallShape::Plane { point, normal }, elasticity, friction)
+        };
         let bottom = world.add_wall(plane(DVec3::new(c.x, c.y, lo.z), DVec3::Z))?;
         let top = world.add_wall(plane(DVec3::new(c.x, c.y, hi.z), DVec3::NEG_Z))?;
         let lateral = match lateral {
@@ -255,15 +286,26 @@ impl Rig {
                 let mx = world.add_wall(plane(DVec3::new(lo.x, c.y, c.z), DVec3::X))?;
                 let py = world.add_wall(plane(DVec3::new(c.x, hi.y, c.z), DVec3::NEG_Y))?;
                 let my = world.add_wall(plane(DVec3::new(c.x, lo.y, c.z), DVec3::Y))?;
-                LateralRig::Walls { walls: [px, mx, py, my] }
+                LateralRig::Walls {
+                    walls: [px, mx, py, my],
+                }
             }
         };
-        Ok(Rig { bottom, top, lateral, shape })
+        Ok(Rig {
+            bottom,
+            top,
+            lateral,
+            shape,
+        })
     }
 }
 
 /// A new world holding the spheres of `pack` (one material), without walls.
-pub fn world_from_pack(pack: &Pack, params: SimParams, material: Material) -> Result<World, LabError> {
+pub fn world_from_pack(
+    pack: &Pack,
+    params: SimParams,
+    material: Material,
+) -> Result<World, LabError> {
     let mut w = World::new(params)?;
     let m = w.add_material(material)?;
     for (c, &r) in pack.centres.iter().zip(&pack.radii) {
@@ -398,13 +440,21 @@ impl Controller for LabControl<'_> {
             let wy = wall_y(world, walls[2]) - wall_y(world, walls[3]);
             area = wx * wy;
             for (k, &w) in walls.iter().enumerate() {
-                let (target, a) = if k < 2 { (self.lateral_target[0], wy * h) } else { (self.lateral_target[1], wx * h) };
+                let (target, a) = if k < 2 {
+                    (self.lateral_target[0], wy * h)
+                } else {
+                    (self.lateral_target[1], wx * h)
+                };
                 ServoWall { wall: w, target }.update(&mut world.walls, a, dt, &self.servo);
             }
         }
         if self.servo_on {
             for w in [self.rig.bottom, self.rig.top] {
-                ServoWall { wall: w, target: self.platen_target }.update(&mut world.walls, area, dt, &self.servo);
+                ServoWall {
+                    wall: w,
+                    target: self.platen_target,
+                }
+                .update(&mut world.walls, area, dt, &self.servo);
             }
         }
     }
@@ -429,8 +479,11 @@ impl Procedure {
                 reason: "a procedure needs particles",
             });
         }
-        for (f, v) in [("shear.axial_strain", config.shear.axial_strain), ("consolidation.increment", config.consolidation.increment)] {
-            if !(v > 0.0) || !v.is_finite() {
+        for (f, v) in [
+            ("shear.axial_strain", config.shear.axial_strain),
+            ("consolidation.increment", config.consolidation.increment),
+        ] {
+            if v.is_nan() || v <= 0.0 || !v.is_finite() {
                 return Err(LabError::Invalid {
                     field: f,
                     value: v.to_string(),
@@ -455,10 +508,20 @@ impl Procedure {
         }
         let r_max = p.radius.iter().copied().fold(0.0, f64::max);
         let mean_diameter = 2.0 * p.radius.iter().sum::<f64>() / n as f64;
-        let vol: f64 = p.radius.iter().map(|r| 4.0 / 3.0 * std::f64::consts::PI * r.powi(3)).sum();
+        let vol: f64 = p
+            .radius
+            .iter()
+            .map(|r| 4.0 / 3.0 * std::f64::consts::PI * r.powi(3))
+            .sum();
         let mass: f64 = p.mass.iter().sum();
         let membrane = match rig.lateral {
-            LateralRig::Membrane => Some(Membrane::new(config.membrane.clone(), rig.shape, [0.0, 0.0], [rig.bottom, rig.top], r_max)),
+            LateralRig::Membrane => Some(Membrane::new(
+                config.membrane.clone(),
+                rig.shape,
+                [0.0, 0.0],
+                [rig.bottom, rig.top],
+                r_max,
+            )),
             _ => None,
         };
         let mut proc = Procedure {
@@ -535,7 +598,9 @@ impl Procedure {
     /// Current geometry and boundary stresses.
     pub fn measure(&self, world: &World) -> Measure {
         let walls = &world.walls;
-        let zb = wall_point(&walls[self.rig.bottom]).map(|p| p.z).unwrap_or(0.0);
+        let zb = wall_point(&walls[self.rig.bottom])
+            .map(|p| p.z)
+            .unwrap_or(0.0);
         let zt = wall_point(&walls[self.rig.top]).map(|p| p.z).unwrap_or(0.0);
         let height = zt - zb;
         let mut m = Measure {
@@ -544,7 +609,12 @@ impl Procedure {
         };
         match self.rig.lateral {
             LateralRig::Walls { walls: w } => {
-                let (xp, xm, yp, ym) = (wall_x(world, w[0]), wall_x(world, w[1]), wall_y(world, w[2]), wall_y(world, w[3]));
+                let (xp, xm, yp, ym) = (
+                    wall_x(world, w[0]),
+                    wall_x(world, w[1]),
+                    wall_y(world, w[2]),
+                    wall_y(world, w[3]),
+                );
                 m.width = [xp - xm, yp - ym];
                 let ax = m.width[1] * height;
                 let ay = m.width[0] * height;
@@ -556,8 +626,16 @@ impl Procedure {
             }
             _ => {
                 let widths: Widths = match &self.membrane {
-                    Some(mem) if mem.members().len() > 0 => mem.widths(),
-                    _ => find_boundary(&world.particles.pos, &world.particles.radius, self.rig.shape, self.config.membrane.thickness_factor * self.r_max).1,
+                    Some(mem) if !mem.members().is_empty() => mem.widths(),
+                    _ => {
+                        find_boundary(
+                            &world.particles.pos,
+                            &world.particles.radius,
+                            self.rig.shape,
+                            self.config.membrane.thickness_factor * self.r_max,
+                        )
+                        .1
+                    }
                 };
                 m.width = widths.width;
                 match self.rig.shape {
@@ -608,7 +686,10 @@ impl Procedure {
             m.cross_section = std::f64::consts::PI * radius * radius;
         }
         m.volume = m.cross_section * height;
-        m.platens = [wall_normal_force(&walls[self.rig.bottom]) / m.cross_section, wall_normal_force(&walls[self.rig.top]) / m.cross_section];
+        m.platens = [
+            wall_normal_force(&walls[self.rig.bottom]) / m.cross_section,
+            wall_normal_force(&walls[self.rig.top]) / m.cross_section,
+        ];
         m
     }
 
@@ -629,7 +710,13 @@ impl Procedure {
 
     /// Run at most `max_steps` steps. `extra` controllers (e.g. spin curbing) run after the
     /// procedure's own in every step; they must be checkpointed by the caller.
-    pub fn advance(&mut self, world: &mut World, max_steps: u64, extra: &mut [&mut dyn Controller], sink: &mut dyn LabSink) -> Result<Progress, LabError> {
+    pub fn advance(
+        &mut self,
+        world: &mut World,
+        max_steps: u64,
+        extra: &mut [&mut dyn Controller],
+        sink: &mut dyn LabSink,
+    ) -> Result<Progress, LabError> {
         if self.stage == Stage::Consolidated {
             self.start_shear(world);
         }
@@ -703,7 +790,10 @@ impl Procedure {
             let szz = 0.5 * (m.platens[0] + m.platens[1]);
             let ok_z = ((szz - c.target.zz) / c.target.zz).abs() < c.tolerance;
             let ok_lat = match self.rig.lateral {
-                LateralRig::Walls { .. } => ((m.lateral[0] - c.target.xx) / c.target.xx).abs() < c.tolerance && ((m.lateral[1] - c.target.yy) / c.target.yy).abs() < c.tolerance,
+                LateralRig::Walls { .. } => {
+                    ((m.lateral[0] - c.target.xx) / c.target.xx).abs() < c.tolerance
+                        && ((m.lateral[1] - c.target.yy) / c.target.yy).abs() < c.tolerance
+                }
                 // The membrane applies its pressure by construction; the rigid wall is not controlled.
                 _ => true,
             };
@@ -751,7 +841,11 @@ impl Procedure {
         set_outward_speed(&mut world.walls[self.rig.top], -self.platen_speed);
     }
 
-    fn shear_step(&mut self, world: &mut World, sink: &mut dyn LabSink) -> Result<Option<Progress>, LabError> {
+    fn shear_step(
+        &mut self,
+        world: &mut World,
+        sink: &mut dyn LabSink,
+    ) -> Result<Option<Progress>, LabError> {
         let r = self.reference.expect("shear implies a reference");
         let h = platen_gap(world, [self.rig.bottom, self.rig.top]);
         let eps = Self::strain_from(&r, h);
@@ -763,14 +857,17 @@ impl Procedure {
             self.next_snapshot += 1;
         }
         if eps >= self.config.shear.axial_strain - 1e-12 {
-            for w in [self.rig.bottom, self.rig.top] {
-                world.walls[w].velocity = DVec3::ZERO;
-            }
-            if !world.step.is_multiple_of(self.config.output.history_interval) {
+            self.stage = Stage::Done;
+            if !world
+                .step
+                .is_multiple_of(self.config.output.history_interval)
+            {
                 let row = self.history_row(world);
                 sink.history(&row);
             }
-            self.stage = Stage::Done;
+            for w in [self.rig.bottom, self.rig.top] {
+                world.walls[w].velocity = DVec3::ZERO;
+            }
             return Ok(Some(Progress::Done));
         }
         let elapsed = world.step - self.stage_start;
@@ -806,12 +903,18 @@ impl Procedure {
         match self.rig.shape {
             LateralShape::Cylinder { centre } => {
                 let r = (0.5 * m.width[0] - t).max(0.0);
-                let inside = move |x: DVec3| x.z > zlo && x.z < zhi && (x.x - centre[0]).powi(2) + (x.y - centre[1]).powi(2) < r * r;
+                let inside = move |x: DVec3| {
+                    x.z > zlo
+                        && x.z < zhi
+                        && (x.x - centre[0]).powi(2) + (x.y - centre[1]).powi(2) < r * r
+                };
                 world.stress_tensor(&inside, std::f64::consts::PI * r * r * hz)
             }
             LateralShape::Cuboid => {
                 let (xl, xh, yl, yh) = (m.lo[0] + t, m.hi[0] - t, m.lo[1] + t, m.hi[1] - t);
-                let inside = move |x: DVec3| x.z > zlo && x.z < zhi && x.x > xl && x.x < xh && x.y > yl && x.y < yh;
+                let inside = move |x: DVec3| {
+                    x.z > zlo && x.z < zhi && x.x > xl && x.x < xh && x.y > yl && x.y < yh
+                };
                 world.stress_tensor(&inside, (xh - xl).max(0.0) * (yh - yl).max(0.0) * hz)
             }
         }
@@ -838,7 +941,11 @@ impl Procedure {
             // Rigid wall: the lateral stress is whatever the wall carries.
             _ => (m.lateral[0], m.lateral[1]),
         };
-        let sigma_bp = self.membrane.as_ref().map(|x| x.correction_stress()).unwrap_or(0.0);
+        let sigma_bp = self
+            .membrane
+            .as_ref()
+            .map(|x| x.correction_stress())
+            .unwrap_or(0.0);
         let sub = match (&self.membrane, self.config.membrane.correction_use) {
             (Some(_), CorrectionUse::DeviatorSubtraction) => sigma_bp,
             _ => 0.0,
@@ -847,7 +954,8 @@ impl Procedure {
         let mean = (szz + sxa + sya) / 3.0;
         let (intact, bt, bs) = world.bond_counts();
         let intact = intact as u64;
-        let vz = (world.walls[self.rig.top].velocity.z - world.walls[self.rig.bottom].velocity.z).abs();
+        let vz =
+            (world.walls[self.rig.top].velocity.z - world.walls[self.rig.bottom].velocity.z).abs();
         let rate = if m.height > 0.0 { vz / m.height } else { 0.0 };
         HistoryRow {
             stage: match self.stage {

@@ -47,7 +47,8 @@ fn shipped_examples_resolve() {
         let path = entry.unwrap().path();
         if path.extension().is_some_and(|e| e == "toml") {
             let text = std::fs::read_to_string(&path).unwrap();
-            let e = Experiment::from_toml(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            let e =
+                Experiment::from_toml(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
             assert!(!e.summary().is_empty());
             n += 1;
         }
@@ -69,7 +70,10 @@ fn minimal_file_gets_thesis_defaults_in_si() {
     assert_eq!(e.procedure.membrane.scheme, MembraneScheme::Scaled);
     assert_eq!(e.procedure.shear.loading, Loading::PlatenSpeed(0.1));
     assert!((e.procedure.shear.axial_strain - 0.1).abs() < 1e-15);
-    assert_eq!(e.procedure.output.snapshot_strains, vec![0.02, 0.04, 0.06, 0.08, 0.10]);
+    assert_eq!(
+        e.procedure.output.snapshot_strains,
+        vec![0.02, 0.04, 0.06, 0.08, 0.10]
+    );
     let n = e.particle_estimate();
     assert!((n - 16_852.0).abs() < 0.01 * 16_852.0, "{n}");
     let (steps_ramp, _) = e.expected_steps();
@@ -98,44 +102,71 @@ fn missing_field_is_named() {
 #[test]
 fn misspelt_unit_lists_the_allowed_units() {
     let m = err(&MINIMAL.replace("\"50 psi\"", "\"50 psu\""));
-    assert!(m.contains("consolidation.confining") && m.contains("psu") && m.contains("psi") && m.contains("kPa"), "{m}");
+    assert!(
+        m.contains("consolidation.confining")
+            && m.contains("psu")
+            && m.contains("psi")
+            && m.contains("kPa"),
+        "{m}"
+    );
 }
 
 #[test]
 fn negative_pressure_is_refused() {
     let m = err(&MINIMAL.replace("\"50 psi\"", "\"-50 psi\""));
-    assert!(m.contains("consolidation.confining") && m.contains("out of range") && m.contains("> 0"), "{m}");
+    assert!(
+        m.contains("consolidation.confining") && m.contains("out of range") && m.contains("> 0"),
+        "{m}"
+    );
 }
 
 #[test]
 fn strain_target_above_half_is_refused() {
     let m = err(&MINIMAL.replace("\"10 %\"", "\"60 %\""));
-    assert!(m.contains("shear.axial_strain") && m.contains("60 %") && m.contains("0.5"), "{m}");
+    assert!(
+        m.contains("shear.axial_strain") && m.contains("60 %") && m.contains("0.5"),
+        "{m}"
+    );
 }
 
 #[test]
 fn unknown_choice_lists_the_choices() {
     let m = err(&MINIMAL.replace("procedure = \"triaxial\"", "procedure = \"triax\""));
-    assert!(m.contains("triax") && m.contains("true-triaxial") && m.contains("oedometer"), "{m}");
+    assert!(
+        m.contains("triax") && m.contains("true-triaxial") && m.contains("oedometer"),
+        "{m}"
+    );
 }
 
 #[test]
 fn dimensional_number_without_unit_is_refused() {
     let m = err(&MINIMAL.replace("\"30 GPa\"", "30e9"));
-    assert!(m.contains("material.shear_modulus") && m.contains("needs a unit"), "{m}");
+    assert!(
+        m.contains("material.shear_modulus") && m.contains("needs a unit"),
+        "{m}"
+    );
 }
 
 #[test]
 fn anisotropic_cylinder_and_wrong_lateral_are_refused() {
-    let m = err(&MINIMAL.replace("confining = \"50 psi\"", "confining = \"50 psi\"\nsigma_yy = \"150 psi\""));
+    let m = err(&MINIMAL.replace(
+        "confining = \"50 psi\"",
+        "confining = \"50 psi\"\nsigma_yy = \"150 psi\"",
+    ));
     assert!(m.contains("sigma_yy"), "{m}");
-    let m = err(&MINIMAL.replace("procedure = \"triaxial\"", "procedure = \"triaxial\"\nlateral = \"servo-walls\""));
+    let m = err(&MINIMAL.replace(
+        "procedure = \"triaxial\"",
+        "procedure = \"triaxial\"\nlateral = \"servo-walls\"",
+    ));
     assert!(m.contains("lateral"), "{m}");
 }
 
 #[test]
 fn errors_are_typed() {
-    assert!(matches!(Experiment::from_toml("procedure = 3"), Err(ExperimentError::Syntax(_))));
+    assert!(matches!(
+        Experiment::from_toml("procedure = 3"),
+        Err(ExperimentError::Syntax(_))
+    ));
     assert!(matches!(
         Experiment::from_toml(&MINIMAL.replace("porosity = 0.40", "porosity = 0.9")),
         Err(ExperimentError::Invalid { key, .. }) if key == "specimen.porosity"

@@ -5,9 +5,15 @@
 
 use rand::{RngExt, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
-use sandpack_dem::{ContactLaw, DVec3, Elasticity, Material, SimParams, TimeStep, ViscousDamping, Wall, WallShape, World};
+use sandpack_dem::{
+    ContactLaw, DVec3, Elasticity, Material, SimParams, TimeStep, ViscousDamping, Wall, WallShape,
+    World,
+};
 use sandpack_lab::membrane::{CorrectionUse, MembraneCorrection, MembraneParams, MembraneScheme};
-use sandpack_lab::procedure::{ConsolidationParams, Lateral, Loading, OutputParams, ProcedureConfig, ProcedureKind, Rig, ShearParams, StressTarget, world_from_pack};
+use sandpack_lab::procedure::{
+    ConsolidationParams, Lateral, Loading, OutputParams, ProcedureConfig, ProcedureKind, Rig,
+    ShearParams, StressTarget, world_from_pack,
+};
 use sandpack_lab::servo::ServoParams;
 use sandpack_pack::Pack;
 
@@ -65,21 +71,30 @@ pub fn dense_pack(cell: Cell, diameter: f64, height: f64, seed: u64) -> Pack {
             for i in 0..n {
                 let x = -half + spacing * (i as f64 + 0.5) + (diameter - n as f64 * spacing) * 0.5;
                 let y = -half + spacing * (j as f64 + 0.5) + (diameter - n as f64 * spacing) * 0.5;
-                let z = -0.5 * height + spacing * (k as f64 + 0.5) + (height - nz as f64 * spacing) * 0.5;
+                let z = -0.5 * height
+                    + spacing * (k as f64 + 0.5)
+                    + (height - nz as f64 * spacing) * 0.5;
                 if cell == Cell::Cylinder && (x * x + y * y).sqrt() > half - 1.2 * R0 {
                     continue;
                 }
                 let r = R0 * (0.8 + 0.4 * rng.random::<f64>());
-                let jitter = DVec3::new(rng.random::<f64>() - 0.5, rng.random::<f64>() - 0.5, rng.random::<f64>() - 0.5) * (0.02 * R0);
-                w.add_particle(DVec3::new(x, y, z) + jitter, r * start, m).unwrap();
+                let jitter = DVec3::new(
+                    rng.random::<f64>() - 0.5,
+                    rng.random::<f64>() - 0.5,
+                    rng.random::<f64>() - 0.5,
+                ) * (0.02 * R0);
+                w.add_particle(DVec3::new(x, y, z) + jitter, r * start, m)
+                    .unwrap();
                 radii.push(r);
             }
         }
     }
     let e = elasticity();
     let plane = |point: DVec3, normal: DVec3| Wall::new(WallShape::Plane { point, normal }, e, 0.0);
-    w.add_wall(plane(DVec3::new(0.0, 0.0, -0.5 * height), DVec3::Z)).unwrap();
-    w.add_wall(plane(DVec3::new(0.0, 0.0, 0.5 * height), DVec3::NEG_Z)).unwrap();
+    w.add_wall(plane(DVec3::new(0.0, 0.0, -0.5 * height), DVec3::Z))
+        .unwrap();
+    w.add_wall(plane(DVec3::new(0.0, 0.0, 0.5 * height), DVec3::NEG_Z))
+        .unwrap();
     match cell {
         Cell::Cylinder => {
             w.add_wall(Wall::new(
@@ -95,7 +110,12 @@ pub fn dense_pack(cell: Cell, diameter: f64, height: f64, seed: u64) -> Pack {
             .unwrap();
         }
         Cell::Cuboid => {
-            for (p, nrm) in [(DVec3::X * half, DVec3::NEG_X), (DVec3::X * -half, DVec3::X), (DVec3::Y * half, DVec3::NEG_Y), (DVec3::Y * -half, DVec3::Y)] {
+            for (p, nrm) in [
+                (DVec3::X * half, DVec3::NEG_X),
+                (DVec3::X * -half, DVec3::X),
+                (DVec3::Y * half, DVec3::NEG_Y),
+                (DVec3::Y * -half, DVec3::Y),
+            ] {
                 w.add_wall(plane(p, nrm)).unwrap();
             }
         }
@@ -105,7 +125,10 @@ pub fn dense_pack(cell: Cell, diameter: f64, height: f64, seed: u64) -> Pack {
         Cell::Cylinder => std::f64::consts::PI * half * half * height,
         Cell::Cuboid => diameter * diameter * height,
     };
-    let solid: f64 = radii.iter().map(|r| 4.0 / 3.0 * std::f64::consts::PI * r.powi(3)).sum();
+    let solid: f64 = radii
+        .iter()
+        .map(|r| 4.0 / 3.0 * std::f64::consts::PI * r.powi(3))
+        .sum();
     let target = 0.60;
     let full = (target * cell_volume / solid).cbrt();
     let stages = 60;
@@ -127,7 +150,14 @@ pub fn dense_pack(cell: Cell, diameter: f64, height: f64, seed: u64) -> Pack {
 
 /// A procedure configuration for small test packs: increments of `increment` per 400 steps,
 /// loose convergence check every 100 steps.
-pub fn config(kind: ProcedureKind, lateral: Lateral, target: StressTarget, speed: f64, strain: f64, scheme: MembraneScheme) -> ProcedureConfig {
+pub fn config(
+    kind: ProcedureKind,
+    lateral: Lateral,
+    target: StressTarget,
+    speed: f64,
+    strain: f64,
+    scheme: MembraneScheme,
+) -> ProcedureConfig {
     ProcedureConfig {
         kind,
         lateral,
@@ -139,7 +169,10 @@ pub fn config(kind: ProcedureKind, lateral: Lateral, target: StressTarget, speed
             unbalanced_force: 0.02,
             check_interval: 100,
             max_steps: 60_000,
-            servo: ServoParams { alpha: 0.5, max_speed: 0.05 },
+            servo: ServoParams {
+                alpha: 0.5,
+                max_speed: 0.05,
+            },
         },
         shear: ShearParams {
             loading: Loading::PlatenSpeed(speed),
@@ -163,7 +196,13 @@ pub fn config(kind: ProcedureKind, lateral: Lateral, target: StressTarget, speed
 
 /// A world holding `pack` with `friction`, and the rig (walls with `wall_friction`) for the
 /// procedure.
-pub fn rigged(pack: &Pack, friction: f64, wall_friction: f64, kind: ProcedureKind, lateral: Lateral) -> (World, Rig) {
+pub fn rigged(
+    pack: &Pack,
+    friction: f64,
+    wall_friction: f64,
+    kind: ProcedureKind,
+    lateral: Lateral,
+) -> (World, Rig) {
     let mut w = world_from_pack(pack, params(), material(friction)).unwrap();
     let rig = Rig::install(&mut w, kind, lateral, elasticity(), wall_friction).unwrap();
     (w, rig)

@@ -1,0 +1,114 @@
+//! Servo-controlled platens and walls (physics.md §7).
+//!
+//! Scenario 1: a cylinder (~1000 spheres, μ = 0.5) consolidated isotropically to P = 100 kPa
+//! with the membrane and servo platens. Closed form: the servo drives the platen stress to its
+//! target, so at the end |σzz − P| < tolerance · P (5 %, the thesis's `sig_tol`); and when the
+//! servo stops with the platens held still, static equilibrium of an isotropically loaded
+//! specimen keeps σzz equal to the membrane pressure. Tolerance 5 %: the pack relaxes a little
+//! once the servo stops (creep of sliding contacts), a fraction of a per cent here.
+//! Scenario 2: a cuboid with four servo-controlled lateral walls and servo platens, consolidated
+//! to σxx = 50, σyy = 100, σzz = 150 kPa: every wall stress within 5 % of its target.
+
+mod common;
+
+use common::{Cell, config, dense_pack, rigged};
+use sandpack_lab::membrane::MembraneScheme;
+use sandpack_lab::procedure::{
+    Lateral, MemorySink, Procedure, ProcedureKind, Progress, StressTarget,
+};
+use sandpack_lab::servo::wall_normal_force;
+
+#[test]
+fn consolidation_reaches_target_and_holds_after_servo_stops() {
+    let p = 1e5;
+    let pack = dense_pack(Cell::Cylinder, 0.024, 0.036, 5);
+    let (mut w, rig) = rigged(&pack, 0.5, 0.25, ProcedureKind::Triaxial, Lateral::Membrane);
+    let cfg = config(
+        ProcedureKind::Triaxial,
+        Lateral::Membrane,
+        StressTarget::isotropic(p),
+        0.02,
+        0.02,
+        MembraneScheme::Scaled,
+    );
+    let mut proc = Procedure::new(cfg, &w, rig).unwrap();
+    let mut sink = MemorySink::default();
+    assert_eq!(
+        proc.advance(&mut w, u64::MAX, &mut [], &mut sink).unwrap(),
+        Progress::Consolidated
+    );
+    let row = proc.history_row(&w);
+    eprintln!(
+        "consolidated at step {}: σzz/P = {:.4}, ubf = {:.4}",
+        w.step,
+        row.sigma_zz_platens / p,
+        row.unbalanced_force_ratio
+    );
+    assert!((row.sigma_zz_platens / p - 1.0).abs() < 0.05);
+    assert!(row.unbalanced_force_ratio < 0.02);
+    // The ramp went up in increments: the platen stress in the first history rows is well
+    // below the target.
+    assert!(
+        sink.rows[2].sigma_zz_platens < 0.5 * p,
+        "{}",
+        sink.rows[2].sigma_zz_platens
+    );
+
+    // Servo off, platens still: σzz stays at the membrane stress.
+    let mut membrane = proc.membrane().unwrap().clone();
+    for i in [proc.rig.bottom, proc.rig.top] {
+        w.walls[i].velocity = sandpack_dem::DVec3::ZERO;
+    }
+    let requested = membrane.requested_stress()[0];
+    w.run(3000, &mut [&mut membrane]).unwrap();
+    let area = membrane.widths().cross_section(membrane.shape);
+    let szz = 0.5
+        * (wall_normal_force(&w.walls[proc.rig.bottom])
+            + wall_normal_force(&w.walls[proc.rig.top]))
+        / area;
+    eprintln!(
+        "after 3000 servo-free steps: σzz / σ_membrane = {:.4}",
+        szz / requested
+    );
+    assert!((szz / requested - 1.0).abs() < 0.05);
+}
+
+#[test]
+fn servo_walls_reach_an_anisotropic_target() {
+    let t = StressTarget {
+        xx: 5e4,
+        yy: 1e5,
+        zz: 1.5e5,
+    };
+    let pack = dense_pack(Cell::Cuboid, 0.020, 0.030, 6);
+    let (mut w, rig) = rigged(
+        &pack,
+        0.5,
+        0.25,
+        ProcedureKind::TrueTriaxial,
+        Lateral::ServoWalls,
+    );
+    let cfg = config(
+        ProcedureKind::TrueTriaxial,
+        Lateral::ServoWalls,
+        t,
+        0.02,
+        0.02,
+        MembraneScheme::Scaled,
+    );
+    let mut proc = Procedure::new(cfg, &w, rig).unwrap();
+    let mut sink = MemorySink::default();
+    assert_eq!(
+        proc.advance(&mut w, u64::MAX, &mut [], &mut sink).unwrap(),
+        Progress::Consolidated
+    );
+    let m = proc.measure(&w);
+    let szz = 0.5 * (m.platens[0] + m.platens[1]);
+    eprintln!(
+        "servo walls: σxx {:.4e} σyy {:.4e} σzz {:.4e}",
+        m.lateral[0], m.lateral[1], szz
+    );
+    for (got, want) in [(m.lateral[0], t.xx), (m.lateral[1], t.yy), (szz, t.zz)] {
+        assert!((got / want - 1.0).abs() < 0.05, "{got} vs {want}");
+    }
+}
