@@ -186,6 +186,17 @@ pub(crate) struct Scratch {
     pub times: StageTimes,
 }
 
+/// Read-only particle arrays for the contact kernel (force and torque stay writable).
+struct Ctx<'a> {
+    pos: &'a [DVec3],
+    vel: &'a [DVec3],
+    spin: &'a [DVec3],
+    radius: &'a [f64],
+    mass: &'a [f64],
+    inertia: &'a [f64],
+    material: &'a [u16],
+}
+
 #[derive(Debug, Default, Clone)]
 pub(crate) struct ChunkAcc {
     elastic: f64,
@@ -698,9 +709,29 @@ impl World {
 
         let np = self.core.slots.len();
         let sc = &mut self.scratch;
-        sc.out.resize(np, PairOut::default());
+        let sequential = rayon::current_num_threads() == 1;
+        sc.out.resize(
+            if sequential { CHUNK.min(np) } else { np },
+            PairOut::default(),
+        );
         sc.wout.resize(self.core.wslots.len(), WallOut::default());
-        let p = &self.particles;
+        let parts = &mut self.particles;
+        let force = &mut parts.force;
+        let torque = &mut parts.torque;
+        let p = Ctx {
+            pos: &parts.pos,
+            vel: &parts.vel,
+            spin: &parts.spin,
+            radius: &parts.radius,
+            mass: &parts.mass,
+            inertia: &parts.inertia,
+            material: &parts.material,
+        };
+        let g = self.params.gravity;
+        let inv_scale = 1.0 / self.params.density_scaling;
+        // One thread: scatter each chunk's outputs straight into the particles. The sum per
+        // particle then runs in the same order as the parallel CSR gather (gravity, pair
+        // slots ascending, wall slots ascending), so both give the same bits.
         let table = &sc.table;
         let rtable = &sc.rtable;
         let has_extras = !self.core.extras.is_empty();
@@ -842,7 +873,43 @@ impl World {
             acc
         };
 
-        if has_extras {
+        if sequential {
+            for i in 0..n {
+                force[i] = g * (p.mass[i] * inv_scale);
+                torque[i] = DVec3::ZERO;
+            }
+            if has_extras {
+                sc.mout.resize(CHUNK.min(np), DVec3::ZERO);
+            } else {
+                sc.mout.clear();
+            }
+            sc.acc.clear();
+            for (c, chunk) in core.slots.chunks_mut(CHUNK).enumerate() {
+                let len = chunk.len();
+                let base = c * CHUNK;
+                let (ex, mo): (&mut [Extra], &mut [DVec3]) = if has_extras {
+                    (&mut core.extras[base..base + len], &mut sc.mout[..len])
+                } else {
+                    (&mut [], &mut [])
+                };
+                let a = body(chunk, &mut sc.out[..len], ex, mo, base);
+                sc.acc.push(a);
+                for (k, s) in chunk.iter().enumerate() {
+                    let o = &sc.out[k];
+                    let (i, j) = (s.a as usize, s.b as usize);
+                    force[i] -= o.f;
+                    torque[i] += o.tq * o.la;
+                    if has_extras {
+                        torque[i] -= mo[k];
+                    }
+                    force[j] += o.f;
+                    torque[j] += o.tq * o.lb;
+                    if has_extras {
+                        torque[j] += mo[k];
+                    }
+                }
+            }
+        } else if has_extras {
             sc.mout.resize(np, DVec3::ZERO);
             core.slots
                 .par_chunks_mut(CHUNK)
@@ -958,54 +1025,58 @@ impl World {
         }
 
         let t_gather = std::time::Instant::now();
-        // Gather per particle in CSR order; add gravity on the true mass.
-        let out = &sc.out;
-        let mout = &sc.mout;
-        let has_m = !mout.is_empty();
         let wout = &sc.wout;
-        let csr_start = &core.csr_start;
-        let csr = &core.csr;
-        let g = self.params.gravity;
-        let inv_scale = 1.0 / self.params.density_scaling;
-        let pp = &mut self.particles;
-        let mass = &pp.mass;
-        pp.force
-            .par_chunks_mut(CHUNK)
-            .zip(pp.torque.par_chunks_mut(CHUNK))
-            .enumerate()
-            .for_each(|(c, (fo, to))| {
-                for k in 0..fo.len() {
-                    let i = c * CHUNK + k;
-                    let mut f = g * (mass[i] * inv_scale);
-                    let mut t = DVec3::ZERO;
-                    for &e in &csr[csr_start[i] as usize..csr_start[i + 1] as usize] {
-                        if e & WALL_BIT != 0 {
-                            let o = &wout[(e & !WALL_BIT) as usize];
-                            f += o.f;
-                            t += o.t;
-                        } else {
-                            let k = (e >> 1) as usize;
-                            let o = &out[k];
-                            if e & 1 == 0 {
-                                f -= o.f;
-                                t += o.tq * o.la;
-                                if has_m {
-                                    t -= mout[k];
-                                }
-                            } else {
+        if sequential {
+            for (s, o) in core.wslots.iter().zip(wout.iter()) {
+                force[s.p as usize] += o.f;
+                torque[s.p as usize] += o.t;
+            }
+        } else {
+            // Gather per particle in CSR order; add gravity on the true mass.
+            let out = &sc.out;
+            let mout = &sc.mout;
+            let has_m = !mout.is_empty();
+            let csr_start = &core.csr_start;
+            let csr = &core.csr;
+            let mass = p.mass;
+            force
+                .par_chunks_mut(CHUNK)
+                .zip(torque.par_chunks_mut(CHUNK))
+                .enumerate()
+                .for_each(|(c, (fo, to))| {
+                    for k in 0..fo.len() {
+                        let i = c * CHUNK + k;
+                        let mut f = g * (mass[i] * inv_scale);
+                        let mut t = DVec3::ZERO;
+                        for &e in &csr[csr_start[i] as usize..csr_start[i + 1] as usize] {
+                            if e & WALL_BIT != 0 {
+                                let o = &wout[(e & !WALL_BIT) as usize];
                                 f += o.f;
-                                t += o.tq * o.lb;
-                                if has_m {
-                                    t += mout[k];
+                                t += o.t;
+                            } else {
+                                let k = (e >> 1) as usize;
+                                let o = &out[k];
+                                if e & 1 == 0 {
+                                    f -= o.f;
+                                    t += o.tq * o.la;
+                                    if has_m {
+                                        t -= mout[k];
+                                    }
+                                } else {
+                                    f += o.f;
+                                    t += o.tq * o.lb;
+                                    if has_m {
+                                        t += mout[k];
+                                    }
                                 }
                             }
                         }
+                        fo[k] = f;
+                        to[k] = t;
                     }
-                    fo[k] = f;
-                    to[k] = t;
-                }
-            });
-        debug_assert_eq!(pp.force.len(), n);
+                });
+        }
+        debug_assert_eq!(force.len(), n);
 
         // Wall outputs in slot order.
         for w in self.walls.iter_mut() {
