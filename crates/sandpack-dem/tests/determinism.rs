@@ -38,6 +38,18 @@ fn setup(threads: usize) -> World {
 }
 
 fn fingerprint(w: &World) -> Vec<u64> {
+    let (intact, bt, bs) = w.bond_counts();
+    let mut v = vec![intact as u64, bt, bs, w.cracks.len() as u64];
+    for c in &w.cracks {
+        v.push(c.step);
+        v.extend(c.ids);
+        v.extend(c.position.map(f64::to_bits));
+    }
+    v.extend(fingerprint_state(w));
+    v
+}
+
+fn fingerprint_state(w: &World) -> Vec<u64> {
     let mut v = Vec::new();
     let p = &w.particles;
     for i in 0..p.len() {
@@ -74,4 +86,49 @@ fn checkpoint_restore_is_bit_identical_and_threads_agree() {
     let mut bad = bytes.clone();
     bad[8] = 99;
     assert!(World::from_checkpoint(&bad).is_err());
+}
+
+/// The same with parallel bonds (weak enough that some break) and rolling resistance, which
+/// run through the engine's extra contact state and moment outputs.
+#[test]
+fn bonded_rolling_run_is_identical_on_one_and_two_threads_and_after_restore() {
+    let build = |threads| {
+        let mut w = setup(threads);
+        w.set_rolling(
+            0,
+            0,
+            Some(sandpack_dem::rolling::RollingParams {
+                mu_r: 0.1,
+                stiffness_factor: 1.0,
+                damping_ratio: 0.1,
+                twisting: false,
+            }),
+        );
+        let params = sandpack_dem::bond::BondParams {
+            kn: 1e9,
+            ks: 5e8,
+            radius_multiplier: 0.5,
+            tensile_strength: 1e5,
+            shear_strength: 1e5,
+        };
+        let n = w.install_bonds(params, 0.06e-3);
+        assert!(n > 100, "{n} bonds");
+        w
+    };
+    let mut a = build(1);
+    a.run(600, &mut []).unwrap();
+    let bytes = a.to_checkpoint();
+    a.run(600, &mut []).unwrap();
+    let (intact, bt, bs) = a.bond_counts();
+    assert!(
+        intact > 0 && bt + bs > 0,
+        "intact {intact}, broken {bt} + {bs}"
+    );
+    assert_eq!(a.cracks.len() as u64, bt + bs);
+    let mut b = World::from_checkpoint(&bytes).unwrap();
+    b.run(600, &mut []).unwrap();
+    assert_eq!(fingerprint(&a), fingerprint(&b));
+    let mut c = build(2);
+    c.run(1200, &mut []).unwrap();
+    assert_eq!(fingerprint(&a), fingerprint(&c));
 }

@@ -3,9 +3,10 @@
 //! Without friction and damping the system is conservative: kinetic + spring energy is
 //! constant; central differences conserve it to O((ωΔt)²) without drift (contact opening and
 //! closing adds O(Δt²) jumps), so at a step of 0.02 √(m/k) the total must stay within 1e-4
-//! of its start over 10,000 steps. With local
-//! damping and friction, kinetic + elastic energy can only fall, and the ledger (losses
-//! counted) still balances to within the same bound.
+//! of its start over 10,000 steps. With local damping and friction, kinetic + elastic energy
+//! can only fall (per step it may not rise by more than 1e-6 of the start, the round-off and
+//! O(Δt²) level), and the ledger with the losses counted balances to 1e-3 (the slip and
+//! damping work are integrated with the trapezoidal rule, first-order at contact events).
 
 mod common;
 use common::*;
