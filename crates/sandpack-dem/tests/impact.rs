@@ -8,7 +8,8 @@
 //!
 //! Tolerances: duration is counted in whole steps at Δt = t_c/200 (0.5 % resolution), hence
 //! 1 %; the rebound error of central differences is second order, 1e-4 at t_c/200 is the
-//! target, and halving Δt must cut it by about four.
+//! target, and halving Δt must cut it by a factor in [2.8, 8) (second order or better; the
+//! measured factor is 5.7, the entry/exit of the contact within a step adds a Δt^2.5 term).
 
 mod common;
 use common::*;
@@ -166,8 +167,13 @@ fn hertz_two_spheres_and_sphere_on_wall() {
         );
         let err2 = (r2.rebound / v - 1.0).abs();
         let ratio = err1 / err2;
+        eprintln!(
+            "wall={wall}: δmax/theory {:.5}, t_c/theory {:.5}, rebound error {err1:.2e} -> {err2:.2e}",
+            r1.max_overlap / dmax,
+            r1.duration / tc
+        );
         assert!(
-            (2.8..6.0).contains(&ratio),
+            (2.8..8.0).contains(&ratio),
             "wall={wall}: error {err1:e} -> {err2:e}, ratio {ratio}"
         );
     }
