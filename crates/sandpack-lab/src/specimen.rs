@@ -8,8 +8,8 @@
 //!    position inside the walls, without overlap (random sequential addition, largest grains
 //!    first, Xoshiro256PlusPlus from the seed).
 //! 3. Growth: friction zero, linear springs of a stiffness chosen for this stage, PFC local
-//!    damping (physics.md §3.1) and PFC's `calm` (velocities zeroed every few steps, as the
-//!    thesis's `cycle 1000 calm 10`); the radii grow in stages — all classes together, or
+//!    damping (physics.md §3.1) and a calm (velocities zeroed: every few steps as the thesis's
+//!    `cycle 1000 calm 10`, or at each kinetic-energy peak, the default); the radii grow in stages — all classes together, or
 //!    one class after another as in Bpacking.dat — and each stage is cycled until the walls
 //!    feel less than a tolerance stress and the unbalanced force ratio is small. The last
 //!    stage ends at the radii that give the target porosity exactly (an expansion factor
@@ -32,7 +32,7 @@ use crate::gsd::{Counts, Geometry, Gsd, GsdError, Rounding};
 use rand::{Rng, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
 use sandpack_dem::{
-    Controller, ContactLaw, DVec3, DemError, Elasticity, Material, SimParams, TimeStep,
+    ContactLaw, Controller, DVec3, DemError, Elasticity, Material, SimParams, TimeStep,
     ViscousDamping, Wall, WallShape, World,
 };
 use sandpack_pack::{Other, Pack, sym3_eigen};
@@ -75,6 +75,21 @@ pub enum GrowthOrder {
     ByClass,
 }
 
+/// How kinetic energy is taken out besides local damping.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub enum CalmMode {
+    Never,
+    /// Zero every velocity and spin every `steps` steps (PFC `calm`; the thesis: 10).
+    Every {
+        steps: u64,
+    },
+    /// Zero every velocity and spin when the power Σ F·v of the unbalanced forces turns
+    /// negative, i.e. at each peak of the kinetic energy (kinetic damping, as in dynamic
+    /// relaxation): inertia carries grains through the stiff modes quickly, and the assembly
+    /// stops at each turn. (A per-grain test F_i·v_i < 0 was tried: slower, no more contacts.)
+    KineticEnergyPeak,
+}
+
 /// Placement and radius-expansion parameters.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct PackingParams {
@@ -102,11 +117,16 @@ pub struct PackingParams {
     pub local_damping: f64,
     /// Fraction of the critical step.
     pub safety: f64,
-    /// Velocities are zeroed every `calm_interval` steps (0 = never).
-    pub calm_interval: u64,
+    /// Kinetic-energy removal during growth. The thesis calmed every 10 steps, an
+    /// overdamped descent that creeps near the end; never calming lets the frictionless
+    /// grains bounce apart (coordination ≈ 0).
+    pub calm: CalmMode,
+    /// Radii grow in increments this many steps apart.
+    pub grow_every: u64,
     /// Wall stress below which a stage counts as relaxed, Pa.
     pub stress_tolerance: f64,
-    /// Unbalanced force ratio below which a stage counts as relaxed.
+    /// Unbalanced force below which a stage counts as relaxed: mean |F| over grains divided
+    /// by the larger of the mean contact force and `stress_tolerance · d̄²`.
     pub unbalanced_tolerance: f64,
     /// Steps between convergence checks.
     pub check_interval: u64,
@@ -136,9 +156,10 @@ impl PackingParams {
             equal_mass: true,
             local_damping: 0.7,
             safety: 0.5,
-            calm_interval: 10,
+            calm: CalmMode::KineticEnergyPeak,
+            grow_every: 100,
             stress_tolerance: 1.0,
-            unbalanced_tolerance: 1e-2,
+            unbalanced_tolerance: 0.1,
             check_interval: 100,
             max_stage_steps: 2000,
             max_final_steps: 100_000,
@@ -219,8 +240,7 @@ pub struct MaterialParams {
     pub local_damping: f64,
     pub gravity: DVec3,
     pub safety: f64,
-    /// Velocities are zeroed every `calm_interval` steps (0 = never).
-    pub calm_interval: u64,
+    pub calm: CalmMode,
     /// Steps cycled unconditionally (Cprops.dat: 5000).
     pub equilibrium_steps: u64,
     /// Then cycle until every wall stress is below this, Pa ...
@@ -246,7 +266,7 @@ impl MaterialParams {
             local_damping: 0.7,
             gravity: DVec3::ZERO,
             safety: 0.5,
-            calm_interval: 10,
+            calm: CalmMode::Every { steps: 10 },
             equilibrium_steps: 5000,
             stress_tolerance: 1.0,
             max_steps: 50_000,
@@ -349,7 +369,7 @@ pub struct Summary {
     /// the ratio largest / smallest (1 = isotropic).
     pub fabric_eigenvalues: [f64; 3],
     pub fabric_ratio: f64,
-    /// Unbalanced force ratio at the end.
+    /// The engine's unbalanced force ratio (mean |F| / mean contact force) at the end.
     pub unbalanced_force_ratio: f64,
     /// Time step of the growth stage, s, and its stiffness, N/m.
     pub growth_dt: f64,
@@ -537,14 +557,24 @@ pub fn place(
     })
 }
 
-/// Zeroes every velocity and spin every `interval` steps (PFC `calm`).
+/// Applies a [`CalmMode`].
 struct Calm {
-    interval: u64,
+    mode: CalmMode,
 }
 
 impl Controller for Calm {
     fn after_forces(&mut self, world: &mut World) {
-        if self.interval > 0 && world.step.is_multiple_of(self.interval) {
+        let zero = match self.mode {
+            CalmMode::Never => false,
+            CalmMode::Every { steps } => steps > 0 && world.step.is_multiple_of(steps),
+            CalmMode::KineticEnergyPeak => {
+                // Fixed summation order: deterministic on any thread count.
+                let p = &world.particles;
+                let power: f64 = p.force.iter().zip(&p.vel).map(|(f, v)| f.dot(*v)).sum();
+                power < 0.0
+            }
+        };
+        if zero {
             world.particles.vel.fill(DVec3::ZERO);
             world.particles.spin.fill(DVec3::ZERO);
         }
@@ -571,9 +601,8 @@ fn wall_areas(g: &Geometry) -> Vec<f64> {
 }
 
 fn make_walls(g: &Geometry, e: Elasticity, friction: f64) -> Vec<Wall> {
-    let plane = |point: DVec3, normal: DVec3| {
-        Wall::new(WallShape::Plane { point, normal }, e, friction)
-    };
+    let plane =
+        |point: DVec3, normal: DVec3| Wall::new(WallShape::Plane { point, normal }, e, friction);
     match *g {
         Geometry::Cylinder { height, diameter } => vec![
             plane(DVec3::new(0.0, 0.0, -0.5 * height), DVec3::Z),
@@ -764,6 +793,29 @@ fn contact_counts(world: &World, geometry: &Geometry, walls: bool) -> Vec<u32> {
     c
 }
 
+/// The unbalanced force test: mean |F| over grains divided by the larger of the mean contact
+/// force and the force `σ_tol d̄²` the stress tolerance puts on a grain of mean diameter d̄.
+/// A pack below jamming relaxes to contacts of vanishing force, where the engine's plain ratio
+/// (mean |F| / mean contact force) is noise; against the tolerance's force scale it is not.
+fn unbalanced(world: &World, stress_tol: f64) -> f64 {
+    let n = world.particles.len();
+    if n == 0 {
+        return 0.0;
+    }
+    let mean_f = world
+        .particles
+        .force
+        .iter()
+        .map(|f| f.length())
+        .sum::<f64>()
+        / n as f64;
+    let ratio = world.unbalanced_force_ratio();
+    let contact = if ratio > 0.0 { mean_f / ratio } else { 0.0 };
+    let d = 2.0 * world.particles.radius.iter().sum::<f64>() / n as f64;
+    let scale = contact.max(stress_tol * d * d);
+    if scale > 0.0 { mean_f / scale } else { 0.0 }
+}
+
 struct Runner<'a> {
     geometry: Geometry,
     volume: f64,
@@ -792,7 +844,7 @@ impl Runner<'_> {
             world.run(n, &mut [calm as &mut dyn Controller])?;
             steps += n;
             let ws = max_stress(&wall_stresses(world, &self.geometry));
-            let ub = world.unbalanced_force_ratio();
+            let ub = unbalanced(world, stress_tol);
             (self.progress)(Progress {
                 stage: name,
                 stage_index,
@@ -911,14 +963,12 @@ pub fn make_specimen(
     let stage_count = groups.len() as u32 * p.stages;
     let f_end = expansion_factor;
     let ratio = (f_end / f0).powf(1.0 / p.stages as f64);
-    let mut calm = Calm {
-        interval: p.calm_interval,
-    };
+    let mut calm = Calm { mode: p.calm };
     let mut all_converged = true;
     let mut stage_index = 0;
     let mut growth_dt = 0.0;
     // Radius increments are applied every `grow_every` steps, spread over `growth_steps`.
-    let grow_every = p.calm_interval.clamp(1, p.growth_steps);
+    let grow_every = p.grow_every.clamp(1, p.growth_steps);
     let increments = (p.growth_steps / grow_every).max(1);
     for group in &groups {
         let mut growing = vec![false; n_classes as usize];
@@ -1030,9 +1080,7 @@ pub fn make_specimen(
             let r = world.particles.radius[i];
             world.set_radius(i, r)?;
         }
-        let mut calm = Calm {
-            interval: m.calm_interval,
-        };
+        let mut calm = Calm { mode: m.calm };
         let (_, ok) = runner.relax(
             &mut world,
             &mut calm,
@@ -1041,7 +1089,7 @@ pub fn make_specimen(
             m.equilibrium_steps,
             m.equilibrium_steps + m.max_steps,
             p.check_interval,
-            (m.stress_tolerance, f64::INFINITY),
+            (m.stress_tolerance, p.unbalanced_tolerance),
         )?;
         all_converged &= ok;
         runner.stages.push(StageTime {
