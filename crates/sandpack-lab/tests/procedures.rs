@@ -1,12 +1,14 @@
 //! Procedures end to end on small dense packs (~1000 spheres).
 //!
 //! - Oedometer (thesis 2.3.2): rigid cylinder, platens at constant speed. Closed forms: the
-//!   lateral strain is zero (rigid wall; widths method within the contact overlap, 0.2 %);
+//!   lateral strain is zero (rigid wall; the widths method, a mean outer radius over a ring
+//!   re-selected every few steps, resolves it to about 3e-3 ≈ r̄/(30 R̄) here);
 //!   the axial stress rises monotonically with strain (confined compression has no
 //!   softening; 2 % slack for stress noise); K₀ = σh/σv lies between 0.3 and 0.7 for μ = 0.5
 //!   (Jáky K₀ = 1 − sin φ with φ ≈ 20–35° for frictional sphere packs; the loose bound covers
 //!   the elastic start).
-//! - Triaxial (2.3.3) of a dense pack with μ = 0.75 at σ₃ = 100 kPa: a peak deviator, post-peak
+//! - Triaxial (2.3.3) of a dense pack with μ = 0.75 and spin curbing CRF = 10 (thesis Table 3.2)
+//!   at σ₃ = 100 kPa: a peak deviator, post-peak
 //!   softening (final q below 95 % of the peak) and dilation (volumetric strain negative at the
 //!   end, compression positive). Shape properties of dense granular media, not numbers.
 //! - Determinism: the same run twice gives the same bits (history rows and world checkpoint);
@@ -34,8 +36,17 @@ fn cylinder() -> &'static Pack {
 }
 
 fn run_to_end(proc: &mut Procedure, w: &mut World, sink: &mut MemorySink) {
+    run_with(proc, w, sink, &mut [])
+}
+
+fn run_with(
+    proc: &mut Procedure,
+    w: &mut World,
+    sink: &mut MemorySink,
+    extra: &mut [&mut dyn sandpack_dem::Controller],
+) {
     loop {
-        match proc.advance(w, u64::MAX, &mut [], sink).unwrap() {
+        match proc.advance(w, u64::MAX, extra, sink).unwrap() {
             Progress::Done => return,
             Progress::Consolidated | Progress::Running => {}
         }
@@ -82,7 +93,7 @@ fn oedometer_k0_and_monotone_curve() {
     let mut running = 0.0f64;
     for r in &shear {
         assert!(
-            r.strain_xx.abs() < 2e-3 && r.strain_yy.abs() < 2e-3,
+            r.strain_xx.abs() < 3e-3 && r.strain_yy.abs() < 3e-3,
             "lateral strain {} {}",
             r.strain_xx,
             r.strain_yy
@@ -126,7 +137,9 @@ fn triaxial(strain: f64) -> (Procedure, World) {
 fn triaxial_peak_softening_dilation() {
     let (mut proc, mut w) = triaxial(0.10);
     let mut sink = MemorySink::default();
-    run_to_end(&mut proc, &mut w, &mut sink);
+    // The thesis's spin curbing (CRF = 10, Table 3.2) as an extra controller.
+    let mut curb = sandpack_dem::spin_curb::SpinCurb::new(10).unwrap();
+    run_with(&mut proc, &mut w, &mut sink, &mut [&mut curb]);
     let shear: Vec<&HistoryRow> = sink
         .rows
         .iter()
