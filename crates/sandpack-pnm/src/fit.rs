@@ -235,10 +235,10 @@ mod tests {
             })
             .collect();
         let f = ellipsoid_fit(&d, &rho, 2.0).unwrap();
-        for k in 0..3 {
-            assert!((f.semi_axes[k] - axes[k]).abs() < 1e-10, "{f:?}");
+        for (k, a) in axes.iter().enumerate() {
+            assert!((f.semi_axes[k] - a).abs() < 1e-10, "{f:?}");
             assert!((f.axes[k][k].abs() - 1.0).abs() < 1e-10);
-            assert!((f.k_m2[k] - 2.0 * axes[k] * axes[k]).abs() < 1e-9);
+            assert!((f.k_m2[k] - 2.0 * a * a).abs() < 1e-9);
         }
         assert!(f.rel_rms_error < 1e-12);
     }

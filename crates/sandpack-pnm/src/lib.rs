@@ -190,6 +190,8 @@ pub struct Timings {
     pub network_s: f64,
     /// Symbolic analysis plus the 29 factorisations and solves.
     pub solves_s: f64,
+    /// Of which the symbolic analysis (ordering and elimination tree).
+    pub symbolic_s: f64,
     pub fits_s: f64,
     pub total_s: f64,
 }
@@ -333,16 +335,7 @@ pub fn build_network(
     let tess = sandpack_delaunay::tetrahedralize(&pack.centres)?;
     let tessellation_s = t0.elapsed().as_secs_f64();
     let t1 = Instant::now();
-    let (net, stats) = network_from_tessellation(
-        &pack.centres,
-        &pack.radii,
-        &tess.tets,
-        &tess.neighbors,
-        &cv,
-        opts.throat_rule,
-        opts.conductance,
-        opts.solve.viscosity_pa_s,
-    );
+    let (net, stats) = network_from_tessellation(pack, &tess.tets, &tess.neighbors, &cv, opts);
     let timings = Timings {
         tessellation_s,
         network_s: t1.elapsed().as_secs_f64(),
@@ -453,6 +446,7 @@ fn run(
     let t_solve = Instant::now();
     let dir = directional_permeability(&net, &cv, &opts.solve)?;
     timings.solves_s = t_solve.elapsed().as_secs_f64();
+    timings.symbolic_s = dir.symbolic_s;
     let t_fit = Instant::now();
     let (sphere, k0, kind, ellipsoid, tensor) =
         fit_directions(&dir.directions, reference, opts.solve.viscosity_pa_s)?;

@@ -12,7 +12,8 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::geometry::{ThroatRule, pore_void_volume, throat_radius};
-use crate::{ControlVolume, PnmError};
+use crate::{ControlVolume, PermOptions, PnmError};
+use sandpack_pack::Pack;
 
 /// Hydraulic conductance of one throat, `q = g (p_i − p_j)` (physics.md §10.4).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -175,19 +176,23 @@ pub struct NetworkStats {
     pub conductance_model: ConductanceModel,
 }
 
-/// Pore network of the tetrahedra of `tets` (indices into `pack` spheres) whose centres lie in
-/// the control sphere `cv`. `neighbors[t][k]` is the tetrahedron across the face opposite
-/// vertex `k` (or `u32::MAX`).
+/// Pore network of the tetrahedra of `tets` (indices into the spheres of `pack`) whose centres
+/// lie in the control sphere `cv`. `neighbors[t][k]` is the tetrahedron across the face
+/// opposite vertex `k` (or `u32::MAX`). Uses `opts.throat_rule`, `opts.conductance` and
+/// `opts.solve.viscosity_pa_s`.
 pub fn network_from_tessellation(
-    centres: &[[f64; 3]],
-    radii: &[f64],
+    pack: &Pack,
     tets: &[[u32; 4]],
     neighbors: &[[u32; 4]],
     cv: &ControlVolume,
-    rule: ThroatRule,
-    model: ConductanceModel,
-    viscosity: f64,
+    opts: &PermOptions,
 ) -> (Network, NetworkStats) {
+    let (centres, radii) = (&pack.centres[..], &pack.radii[..]);
+    let (rule, model, viscosity) = (
+        opts.throat_rule,
+        opts.conductance,
+        opts.solve.viscosity_pa_s,
+    );
     let centre_of = |t: &[u32; 4]| {
         let mut s = [0.0; 3];
         for &v in t {

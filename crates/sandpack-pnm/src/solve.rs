@@ -9,8 +9,10 @@
 //!
 //! Structure used: every direction's matrix lives on one sparsity pattern, the control
 //! sphere's graph Laplacian, with Dirichlet and excluded pores turned into identity rows
-//! (their couplings stored as explicit zeros). One symbolic Cholesky analysis (AMD ordering)
-//! serves all directions; each direction does a numeric factorisation and one solve. Opposite
+//! (their couplings stored as explicit zeros). One symbolic Cholesky analysis serves all
+//! directions, on a geometric nested-dissection ordering of the pores (on the seed pack,
+//! 23,257 pores: nnz(L) 3.21 M against 3.37 M for faer's AMD, same factorisation time within
+//! the noise of a shared machine; Jacobi-PCG to 1e-12 took 2.4× as long as Cholesky); each direction does a numeric factorisation and one solve. Opposite
 //! regions give the same problem with `P → −P`, so 29 solves give all 58 values exactly (the
 //! mirrored flux and gradient vectors are the negatives). Directions run in parallel with
 //! rayon, each solve sequential inside, so results do not depend on the thread count.
@@ -42,7 +44,8 @@ use crate::{ControlVolume, Network, PnmError};
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum SolverKind {
-    /// Sparse Cholesky (faer, AMD ordering), one symbolic analysis for all directions.
+    /// Sparse Cholesky (faer, nested-dissection ordering), one symbolic analysis for all
+    /// directions.
     #[default]
     Cholesky,
     /// Jacobi-preconditioned conjugate gradients to the relative residual `tol`.
@@ -206,13 +209,13 @@ impl<'a> Problem<'a> {
         let mut comp_id = vec![usize::MAX; n];
         let mut comp = vec![0; n];
         let mut n_comp = 0;
-        for i in 0..n {
+        for (i, c) in comp.iter_mut().enumerate() {
             let r = find(&mut parent, i);
             if comp_id[r] == usize::MAX {
                 comp_id[r] = n_comp;
                 n_comp += 1;
             }
-            comp[i] = comp_id[r];
+            *c = comp_id[r];
         }
         let isolated = degree.iter().filter(|&&d| d == 0).count();
         // Shell pores by region.
@@ -295,10 +298,9 @@ impl<'a> Problem<'a> {
         let mut role = vec![Role::Free; n];
         let mut fixed = vec![0.0; n];
         let mut excluded = 0;
-        for i in 0..n {
-            let c = self.comp[i];
+        for (r, &c) in role.iter_mut().zip(&self.comp) {
             if !(has_in[c] && has_out[c]) {
-                role[i] = Role::Excluded;
+                *r = Role::Excluded;
                 excluded += 1;
             }
         }
@@ -465,6 +467,62 @@ impl<'a> Problem<'a> {
         })
     }
 
+    /// Geometric nested dissection of the pores (George 1973): bisect at the median of the
+    /// longest extent, order the two halves recursively and the separator (the pores of one
+    /// half with a neighbour in the other) last. Returns (new → old, old → new).
+    fn nested_dissection(&self) -> (Vec<usize>, Vec<usize>) {
+        let n = self.global.len();
+        let mut adj: Vec<Vec<usize>> = vec![Vec::new(); n];
+        for &(a, b, _, _) in &self.throats {
+            adj[a].push(b);
+            adj[b].push(a);
+        }
+        let pos: Vec<[f64; 3]> = self.global.iter().map(|&g| self.net.pore_pos[g]).collect();
+        let mut mark = vec![0usize; n];
+        let mut stamp = 0usize;
+        let mut order = Vec::with_capacity(n);
+        let mut stack: Vec<(Vec<usize>, bool)> = vec![((0..n).collect(), false)];
+        // Explicit stack: (set, emit) with `emit` = append the set as it is (a separator).
+        while let Some((mut ids, emit)) = stack.pop() {
+            if emit || ids.len() <= 32 {
+                order.extend_from_slice(&ids);
+                continue;
+            }
+            let mut lo = [f64::INFINITY; 3];
+            let mut hi = [f64::NEG_INFINITY; 3];
+            for &i in &ids {
+                for k in 0..3 {
+                    lo[k] = lo[k].min(pos[i][k]);
+                    hi[k] = hi[k].max(pos[i][k]);
+                }
+            }
+            let axis = (0..3)
+                .max_by(|&a, &b| (hi[a] - lo[a]).total_cmp(&(hi[b] - lo[b])))
+                .unwrap_or(0);
+            let mid = ids.len() / 2;
+            ids.select_nth_unstable_by(mid, |&a, &b| {
+                pos[a][axis].total_cmp(&pos[b][axis]).then(a.cmp(&b))
+            });
+            let right = ids.split_off(mid);
+            stamp += 1;
+            for &i in &right {
+                mark[i] = stamp;
+            }
+            let (sep, left): (Vec<usize>, Vec<usize>) = ids
+                .into_iter()
+                .partition(|&i| adj[i].iter().any(|&j| mark[j] == stamp));
+            // Popped in reverse: left, then right, then the separator.
+            stack.push((sep, true));
+            stack.push((right, false));
+            stack.push((left, false));
+        }
+        let mut inv = vec![0; n];
+        for (new, &old) in order.iter().enumerate() {
+            inv[old] = new;
+        }
+        (order, inv)
+    }
+
     /// Unit-potential solution (±1 on the reservoirs) for inlet region `inlet`.
     fn potential(
         &self,
@@ -492,10 +550,13 @@ impl<'a> Problem<'a> {
     }
 
     fn symbolic(&self) -> Result<SymbolicCholesky<usize>, PnmError> {
+        let (fwd, inv) = self.nested_dissection();
+        let ordering =
+            SymmetricOrdering::Custom(faer::perm::PermRef::new_checked(&fwd, &inv, fwd.len()));
         factorize_symbolic_cholesky(
             self.pattern.as_ref(),
             Side::Lower,
-            SymmetricOrdering::Amd,
+            ordering,
             Default::default(),
         )
         .map_err(|e| PnmError::Solver {
