@@ -231,6 +231,7 @@ pub struct MaterialSection {
     #[serde(default)]
     pub density_scaling: Option<f64>,
     #[serde(default)]
+    /// Fraction of the critical time step; default 0.4 (linear) or 0.2 (Hertz).
     pub time_step_safety: Option<f64>,
     /// Simplified Hertz–Mindlin ball–wall overlap factor, 1 or 2 (physics.md §2.1, §15.1).
     #[serde(default)]
@@ -841,7 +842,12 @@ impl ExperimentFile {
         };
         let ld = m.local_damping.unwrap_or(0.7);
         let ds = m.density_scaling.unwrap_or(1.0);
-        let safety = m.time_step_safety.unwrap_or(0.8);
+        // The engine's critical step is √(m/k) for linear contacts and the Rayleigh step for
+        // Hertz (physics.md §2.3); the Rayleigh step is the tighter bound, hence 0.2 there.
+        let safety = m.time_step_safety.unwrap_or(match m.contact {
+            ContactChoice::Linear => 0.4,
+            _ => 0.2,
+        });
         Ok(MaterialSpec {
             elastic,
             density: ranged(
@@ -1412,14 +1418,27 @@ impl Experiment {
         }
     }
 
-    /// Estimated stable time step: `safety · √(m_min / k)` with the scaled mass, s. The engine
-    /// computes the real one (`World::critical_dt`); this is for the summary.
+    /// Estimated time step, s: `safety ×` the critical step the engine uses (physics.md §2.3)
+    /// with the scaled mass of the smallest grain — `√(m/k)` for linear contacts, the Rayleigh
+    /// step `π r √(ρ/G) / (0.1631 ν + 0.8766)` for Hertz. The engine computes the real one
+    /// (`World::critical_dt`); this is for the summary.
     pub fn time_step_estimate(&self) -> f64 {
         let (r, _) = self.radius_range();
-        let m = self.material.density * self.material.density_scaling * 4.0 / 3.0
-            * std::f64::consts::PI
-            * r.powi(3);
-        self.material.time_step_safety * (m / self.contact_stiffness()).sqrt()
+        let rho = self.material.density * self.material.density_scaling;
+        let critical = match self.material.elastic {
+            Elastic::Linear { .. } => (rho * 4.0 / 3.0 * std::f64::consts::PI * r.powi(3)
+                / self.contact_stiffness())
+            .sqrt(),
+            Elastic::Hertz {
+                shear_modulus,
+                poisson,
+                ..
+            } => {
+                std::f64::consts::PI * r * (rho / shear_modulus).sqrt()
+                    / (0.1631 * poisson + 0.8766)
+            }
+        };
+        self.material.time_step_safety * critical
     }
 
     /// Platen speed (each platen), m/s.

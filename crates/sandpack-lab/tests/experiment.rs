@@ -49,7 +49,9 @@ fn shipped_examples_resolve() {
             let text = std::fs::read_to_string(&path).unwrap();
             let e =
                 Experiment::from_toml(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-            assert!(!e.summary().is_empty());
+            let summary = e.summary();
+            eprintln!("{}\n{summary}", path.display());
+            assert!(summary.contains("time step"));
             n += 1;
         }
     }
@@ -76,6 +78,9 @@ fn minimal_file_gets_thesis_defaults_in_si() {
     );
     let n = e.particle_estimate();
     assert!((n - 16_852.0).abs() < 0.01 * 16_852.0, "{n}");
+    // 0.2 × the Rayleigh step of the 105 µm grain: 2.2e-8 s (the shared DEM benchmark's step).
+    let dt = e.time_step_estimate();
+    assert!((dt / 2.2e-8 - 1.0).abs() < 0.02, "{dt}");
     let (steps_ramp, _) = e.expected_steps();
     assert_eq!(steps_ramp, 101 * 1000);
 }
