@@ -69,8 +69,8 @@ fn main() {
         rep.network.closed_throats
     );
     println!(
-        "tessellation {:.3} s, network {:.3} s, 58 directions {:.3} s, fits {:.4} s, total {:.3} s",
-        t.tessellation_s, t.network_s, t.solves_s, t.fits_s, t.total_s
+        "tessellation {:.3} s, network {:.3} s, 58 directions {:.3} s (symbolic {:.3} s), fits {:.4} s, total {:.3} s",
+        t.tessellation_s, t.network_s, t.solves_s, t.symbolic_s, t.fits_s, t.total_s
     );
     println!("max inflow/outflow imbalance {:.2e}", rep.max_imbalance);
     println!(
