@@ -2,7 +2,7 @@
 //! comments, optionally gzipped), by default the 21,459-sphere seed pack of the shared
 //! benchmark inputs. Prints the seconds per stage and the principal permeabilities.
 //!
-//! `cargo run --release -p sandpack-pnm --example bench_perm -- <pack.txt[.gz]> [cholesky|pcg]`
+//! `cargo run --release -p sandpack-pnm --example bench_perm -- <pack.txt[.gz]> [cholesky|pcg] [tangent]`
 
 use std::io::{BufRead, BufReader, Read};
 
@@ -50,12 +50,16 @@ fn main() {
             max_iter: 100_000,
         };
     }
+    if args.iter().any(|a| a == "tangent") {
+        opts.throat_rule = sandpack_pnm::ThroatRule::TangentCircle;
+    }
     let pack = read_pack(path);
     println!(
-        "{} spheres, r_max {:.4e} m, solver {:?}",
+        "{} spheres, r_max {:.4e} m, solver {:?}, throat rule {:?}",
         pack.len(),
         pack.r_max(),
-        opts.solve.solver
+        opts.solve.solver,
+        opts.throat_rule
     );
     let rep = analyze(&pack, &opts).expect("analysis failed");
     let t = rep.timings;
