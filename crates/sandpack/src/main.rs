@@ -1,1 +1,76 @@
-fn main() {}
+//! `sandpack`: one experiment file in, one results folder out.
+//!
+//! The binary is thin: it parses the command line and the experiment file, calls the library
+//! crates (specimen → consolidation → shear → analysis → permeability) and writes results with
+//! `sandpack-io`. Errors from the libraries carry the file, field, value and allowed range;
+//! this layer adds which command and which file they came from.
+
+mod analyze;
+mod bench;
+mod perm;
+
+use anyhow::Result;
+use clap::{Parser, Subcommand};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(name = "sandpack", version, about = "A laboratory in a computer for sand")]
+struct Cli {
+    /// Worker threads (default: all cores). Results do not depend on it.
+    #[arg(long, global = true)]
+    threads: Option<usize>,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Failure analysis of a finished experiment's results folder: porosity, sliding and
+    /// non-affine displacement maps, micro-crack statistics.
+    Analyze(analyze::AnalyzeArgs),
+    /// Failure envelope from several finished experiments (peak stress vs confinement).
+    Envelope(analyze::EnvelopeArgs),
+    /// Permeability ellipsoid and tensor of any `x y z r` pack file (Delaunay pore network,
+    /// 58 directional flow tests in a control sphere).
+    Perm(perm::PermArgs),
+    /// Benchmarks on a given pack (the engine and the pore network).
+    Bench {
+        #[command(subcommand)]
+        what: BenchWhat,
+    },
+}
+
+#[derive(Subcommand)]
+enum BenchWhat {
+    /// The shared DEM benchmark: Hertz–Mindlin, six walls, platens closing at 0.1 m/s.
+    Dem {
+        /// Pack file (`x y z r`, optionally .gz), e.g. the 21,459-sphere seed pack.
+        pack: PathBuf,
+        /// Steps to run.
+        #[arg(long, default_value_t = 1000)]
+        steps: u64,
+    },
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match run(cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Perm(args) => perm::run(&args),
+        Command::Analyze(args) => analyze::run(&args),
+        Command::Envelope(args) => analyze::envelope(&args),
+        Command::Bench { what } => match what {
+            BenchWhat::Dem { pack, steps } => bench::dem(&pack, steps, cli.threads),
+        },
+    }
+}
