@@ -519,6 +519,13 @@ mod tests {
         let scaled = c.stress(0.2, 7.62e-3) / 1000.0;
         assert!((scaled - 9.78).abs() < 0.02, "{scaled}");
         assert_eq!(MembraneCorrection::None.stress(0.1, 0.038), 0.0);
+        // A user polynomial without the thesis's intercept: 0.1295 kPa per percent, halved by
+        // the 38/D scaling at D = 76 mm.
+        let p = MembraneCorrection::Polynomial {
+            kpa_per_percent: vec![0.0, 0.1295],
+        };
+        assert!((p.stress(0.10, 0.076) - 647.5).abs() < 1e-9);
+        assert_eq!(p.stress(0.0, 0.076), 0.0);
     }
 
     #[test]

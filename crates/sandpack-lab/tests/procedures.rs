@@ -122,7 +122,7 @@ fn triaxial(strain: f64) -> (Procedure, World) {
         ProcedureKind::Triaxial,
         Lateral::Membrane,
     );
-    let cfg = config(
+    let mut cfg = config(
         ProcedureKind::Triaxial,
         Lateral::Membrane,
         StressTarget::isotropic(1e5),
@@ -130,6 +130,10 @@ fn triaxial(strain: f64) -> (Procedure, World) {
         strain,
         MembraneScheme::Scaled,
     );
+    cfg.output.snapshot_strains = [0.02, 0.04, 0.06, 0.08, 0.10]
+        .into_iter()
+        .filter(|&e| e <= strain)
+        .collect();
     (Procedure::new(cfg, &w, rig).unwrap(), w)
 }
 
@@ -179,6 +183,18 @@ fn triaxial_peak_softening_dilation() {
         last.volumetric_strain
     );
     assert!(last.axial_strain >= 0.10 - 1e-9);
+    // Snapshots at 2, 4, …, 10 %: each taken at the first step past its strain.
+    let got: Vec<f64> = sink.snapshots.iter().map(|s| s.axial_strain).collect();
+    assert_eq!(got.len(), 5, "{got:?}");
+    for (s, want) in sink.snapshots.iter().zip([0.02, 0.04, 0.06, 0.08, 0.10]) {
+        assert!(
+            s.axial_strain >= want - 1e-12 && s.axial_strain < want + 1e-4,
+            "{} for {want}",
+            s.axial_strain
+        );
+        assert_eq!(s.pack.len(), cylinder().len());
+        assert!(!s.contacts.is_empty());
+    }
 }
 
 fn bits(rows: &[HistoryRow]) -> Vec<u64> {
