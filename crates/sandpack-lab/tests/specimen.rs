@@ -12,7 +12,7 @@
 //! - max grain–grain overlap < 1 % of the smaller radius (the brief's bound for a relaxed,
 //!   nearly force-free pack);
 //! - every wall stress below the stress tolerance (the convergence criterion);
-//! - same seed → identical bits; another seed → different positions;
+//! - same seed → identical bits (on 2 threads and on 1); another seed → different positions;
 //! - fabric of a cuboid pack: λ_max/λ_min of ⟨n ⊗ n⟩ < 1.2 (a random isotropic pack gives
 //!   1/3 each; with ~2,000 contacts sampling noise is a few per cent, so 1.2 fails only for
 //!   a systematic anisotropy such as layering or growth along one axis).
@@ -49,8 +49,14 @@ fn cylinder() -> Geometry {
 }
 
 fn run(geometry: Geometry, seed: u64) -> Specimen {
+    run_on(geometry, seed, None)
+}
+
+fn run_on(geometry: Geometry, seed: u64, threads: Option<usize>) -> Specimen {
+    let mut packing = PackingParams::new(geometry, 0.40, seed);
+    packing.threads = threads;
     let params = SpecimenParams {
-        packing: PackingParams::new(geometry, 0.40, seed),
+        packing,
         floaters: None,
         material: None,
     };
@@ -113,10 +119,13 @@ fn cuboid_pack_reaches_target_and_is_isotropic() {
 #[test]
 fn cylinder_pack_reaches_target_and_repeats_bit_for_bit() {
     let g = cylinder();
-    let s = run(g, 11);
+    let s = run_on(g, 11, Some(2));
     check_pack(&s, g, 1.0);
-    let t = run(g, 11);
-    assert_eq!(s.pack, t.pack, "same seed, same bits");
+    let t = run_on(g, 11, Some(1));
+    assert_eq!(
+        s.pack, t.pack,
+        "same seed, same bits, on 2 threads and on 1"
+    );
 }
 
 #[test]
@@ -124,7 +133,8 @@ fn floaters_and_materials() {
     // Floaters: every grain with fewer than 4 contacts (grain and wall) is deleted, counted
     // per class; counts must balance (placed = removed + remaining) and the porosity is
     // recomputed from the remaining grains. Materials: friction 0.75 and the walls' 0.25 are in
-    // place afterwards, and the pack is cycled until the walls feel < 1 Pa.
+    // place afterwards, and the pack is cycled until the walls feel < 1 Pa. (A frictionless
+    // pack relaxed below jamming has few load-bearing contacts, so most grains go.)
     let g = cuboid();
     let params = SpecimenParams {
         packing: PackingParams::new(g, 0.40, 3),
@@ -191,4 +201,26 @@ fn bad_input_is_rejected() {
             ..
         })
     ));
+}
+
+#[test]
+fn class_by_class_growth_reaches_target() {
+    // Bpacking.dat's order: the smallest class grows to full size first, then the next.
+    // Same bounds as above: porosity within ±0.005 of the target, overlaps < 1 % of r, walls
+    // below the 1 Pa tolerance.
+    let g = cuboid();
+    let mut packing = PackingParams::new(g, 0.40, 5);
+    packing.growth = GrowthOrder::ByClass;
+    packing.stages = 3;
+    let params = SpecimenParams {
+        packing,
+        floaters: None,
+        material: None,
+    };
+    let s = make_specimen(&sand(), &params, &mut |_| {}).unwrap();
+    eprintln!("{:?}", s.summary);
+    // 4 classes × 3 stages, plus placement.
+    assert_eq!(s.summary.stages.len(), 13);
+    assert!(s.summary.converged);
+    check_pack(&s, g, 1.0);
 }
