@@ -86,6 +86,18 @@ fn minimal_file_gets_thesis_defaults_in_si() {
 }
 
 #[test]
+fn resolved_experiment_round_trips_through_toml() {
+    // The runner writes the resolved experiment beside the results; it must read back equal.
+    let e = Experiment::from_toml(
+        &std::fs::read_to_string(examples().join("thesis-cuboid-case2.toml")).unwrap(),
+    )
+    .unwrap();
+    let text = toml::to_string(&e).unwrap();
+    let back: Experiment = toml::from_str(&text).unwrap();
+    assert_eq!(back, e);
+}
+
+#[test]
 fn strain_rate_is_accepted() {
     let e = Experiment::from_toml(&MINIMAL.replace("\"0.1 m/s\"", "\"0.5 /s\"")).unwrap();
     assert_eq!(e.procedure.shear.loading, Loading::StrainRate(0.5));
