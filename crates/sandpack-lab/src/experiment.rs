@@ -313,6 +313,10 @@ pub struct MembraneSection {
     pub refresh_interval: Option<u32>,
     #[serde(default)]
     pub thickness_factor: Option<f64>,
+    /// Find the outer surface per horizontal slab of this many maximum radii (default: one
+    /// surface for the whole height, as the thesis).
+    #[serde(default)]
+    pub slab_factor: Option<f64>,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -1264,6 +1268,17 @@ impl ExperimentFile {
                     10.0,
                     "maximum radii",
                 )?;
+            }
+            if let Some(f) = m.slab_factor {
+                p.slab_factor = Some(check(
+                    "membrane.slab_factor",
+                    f,
+                    f,
+                    1.0,
+                    true,
+                    1000.0,
+                    "maximum radii",
+                )?);
             }
         }
         Ok(p)

@@ -100,6 +100,10 @@ pub struct MembraneParams {
     pub thickness_factor: f64,
     /// Specimen diameter used in the 38/D scaling of `σ_bp`, m (thesis 7.62 mm).
     pub reference_diameter: f64,
+    /// Find the outer surface in horizontal slabs of this many maximum radii (None: one
+    /// surface for the whole height, as the thesis). See [`find_boundary_slabs`].
+    #[serde(default)]
+    pub slab_factor: Option<f64>,
 }
 
 impl Default for MembraneParams {
@@ -111,6 +115,7 @@ impl Default for MembraneParams {
             refresh_interval: 3,
             thickness_factor: 2.0,
             reference_diameter: 7.62e-3,
+            slab_factor: None,
         }
     }
 }
@@ -203,31 +208,52 @@ pub fn hexagon_area(r: f64) -> f64 {
     2.0 * 3f64.sqrt() * r * r
 }
 
-/// Find the boundary particles and measure the lateral surface (thesis `widths`).
+/// Find the boundary particles and measure the lateral surface (thesis `widths`): one
+/// outer surface for the whole height, as the thesis does.
 pub fn find_boundary(
     pos: &[DVec3],
     radius: &[f64],
     shape: LateralShape,
     thickness: f64,
 ) -> (Vec<Member>, Widths) {
+    find_boundary_slabs(pos, radius, shape, thickness, None)
+}
+
+/// As [`find_boundary`], but with `slab = Some(h)` the outer surface is found separately in
+/// horizontal slabs of height `h`, so that a barrelling specimen keeps its boundary particles
+/// near the platens (with one outer surface for the whole height, the layer follows the bulge
+/// and the ends drop out of it).
+pub fn find_boundary_slabs(
+    pos: &[DVec3],
+    radius: &[f64],
+    shape: LateralShape,
+    thickness: f64,
+    slab: Option<f64>,
+) -> (Vec<Member>, Widths) {
     let mut members = Vec::new();
     let mut w = Widths::default();
     if pos.is_empty() {
         return (members, w);
     }
+    let zmin = pos.iter().map(|p| p.z).fold(f64::INFINITY, f64::min);
+    let zmax = pos.iter().map(|p| p.z).fold(f64::NEG_INFINITY, f64::max);
+    let (nslab, h) = match slab {
+        Some(h) if h > 0.0 => (((zmax - zmin) / h).floor() as usize + 1, h),
+        _ => (1, f64::INFINITY),
+    };
+    let slab_of = |p: DVec3| (((p.z - zmin) / h) as usize).min(nslab - 1);
     match shape {
         LateralShape::Cylinder { centre } => {
             let rho = |p: DVec3| ((p.x - centre[0]).powi(2) + (p.y - centre[1]).powi(2)).sqrt();
-            let outer = pos
-                .iter()
-                .zip(radius)
-                .map(|(p, r)| rho(*p) + r)
-                .fold(f64::NEG_INFINITY, f64::max);
-            let inner = outer - thickness;
+            let mut outer = vec![f64::NEG_INFINITY; nslab];
+            for (p, r) in pos.iter().zip(radius) {
+                let k = slab_of(*p);
+                outer[k] = outer[k].max(rho(*p) + r);
+            }
             let mut sum = 0.0;
             for (i, (p, r)) in pos.iter().zip(radius).enumerate() {
                 let d = rho(*p);
-                if d > inner {
+                if d > outer[slab_of(*p)] - thickness {
                     members.push(Member {
                         index: i as u32,
                         face: Face::Ring,
@@ -240,30 +266,32 @@ pub fn find_boundary(
             w.width = [2.0 * w.radius; 2];
         }
         LateralShape::Cuboid => {
-            let mut hi = [f64::NEG_INFINITY; 2];
-            let mut lo = [f64::INFINITY; 2];
+            let mut hi = vec![[f64::NEG_INFINITY; 2]; nslab];
+            let mut lo = vec![[f64::INFINITY; 2]; nslab];
             for (p, r) in pos.iter().zip(radius) {
+                let s = slab_of(*p);
                 for k in 0..2 {
-                    hi[k] = hi[k].max(p[k] + r);
-                    lo[k] = lo[k].min(p[k] - r);
+                    hi[s][k] = hi[s][k].max(p[k] + r);
+                    lo[s][k] = lo[s][k].min(p[k] - r);
                 }
             }
             let mut sums = [0.0; 4];
             for (i, (p, r)) in pos.iter().zip(radius).enumerate() {
+                let s = slab_of(*p);
                 for k in 0..2 {
                     let (plus, minus) = if k == 0 {
                         (Face::PlusX, Face::MinusX)
                     } else {
                         (Face::PlusY, Face::MinusY)
                     };
-                    if p[k] > hi[k] - thickness {
+                    if p[k] > hi[s][k] - thickness {
                         members.push(Member {
                             index: i as u32,
                             face: plus,
                         });
                         sums[plus.slot()] += p[k] + r;
                         w.counts[plus.slot()] += 1;
-                    } else if p[k] < lo[k] + thickness {
+                    } else if p[k] < lo[s][k] + thickness {
                         members.push(Member {
                             index: i as u32,
                             face: minus,
@@ -400,11 +428,12 @@ impl Membrane {
     /// Find the boundary again, measure it and recompute the forces.
     pub fn refresh(&mut self, world: &World) {
         let p = &world.particles;
-        let (members, widths) = find_boundary(
+        let (members, widths) = find_boundary_slabs(
             &p.pos,
             &p.radius,
             self.shape,
             self.params.thickness_factor * self.r_max,
+            self.params.slab_factor.map(|f| f * self.r_max),
         );
         self.height = platen_gap(world, self.platens);
         let areas = widths.face_areas(self.shape, self.height);
@@ -569,6 +598,26 @@ mod tests {
             MembraneScheme::Thesis,
         );
         assert!((ft[0].length() - 100.0 * hexagon_area(1.0)).abs() < 1e-9);
+    }
+
+    #[test]
+    fn slabs_keep_the_ends_of_a_barrel() {
+        // Three layers of 12 unit spheres on circles: radius 5 at the ends, 8 in the middle
+        // (a barrel bulging by more than the layer thickness 2).
+        let mut pos = Vec::new();
+        for (z, rc) in [(-2.0, 5.0), (0.0, 8.0), (2.0, 5.0)] {
+            for k in 0..12 {
+                let a = k as f64 * std::f64::consts::TAU / 12.0;
+                pos.push(DVec3::new(rc * a.cos(), rc * a.sin(), z));
+            }
+        }
+        let rad = vec![1.0; pos.len()];
+        let shape = LateralShape::Cylinder { centre: [0.0, 0.0] };
+        let (global, _) = find_boundary(&pos, &rad, shape, 2.0);
+        assert_eq!(global.len(), 12, "one surface: only the bulge is boundary");
+        let (slabs, w) = find_boundary_slabs(&pos, &rad, shape, 2.0, Some(2.0));
+        assert_eq!(slabs.len(), 36);
+        assert!((w.radius - 7.0).abs() < 1e-12);
     }
 
     #[test]

@@ -190,6 +190,7 @@ pub fn config(
             refresh_interval: 3,
             thickness_factor: 2.0,
             reference_diameter: 0.038,
+            slab_factor: None,
         },
     }
 }
