@@ -19,6 +19,25 @@
 //! The whole state ([`Procedure`]: stage, counters, controller state) is serde. All decisions
 //! are made per step from that state and `World::step`, so a run checkpointed (world bytes +
 //! procedure bytes) and resumed gives the same bits as one never stopped.
+//!
+//! Driving a run (what the command-line runner does):
+//!
+//! ```text
+//! let exp = Experiment::from_toml(text)?;                     // experiment.rs
+//! let mut world = world_from_pack(&specimen_pack, exp.sim_params(), exp.material())?;
+//! let rig = Rig::install(&mut world, exp.procedure.kind, exp.procedure.lateral,
+//!                        exp.wall_elasticity(), exp.material.wall_friction)?;
+//! // bonds "before-consolidation": world.install_bonds(exp.bond_params().unwrap(), gap)
+//! let mut proc = Procedure::new(exp.procedure.clone(), &world, rig)?;
+//! let mut curb = exp.curb_mode().map(...SpinCurb...);          // extra controllers
+//! loop {
+//!     match proc.advance(&mut world, chunk, &mut extra, &mut sink)? {
+//!         Progress::Running => checkpoint(world.to_checkpoint(), proc.to_bytes(), curb),
+//!         Progress::Consolidated => { /* bonds "after-consolidation" here */ }
+//!         Progress::Done => break,
+//!     }
+//! }
+//! ```
 
 use glam::DVec3;
 use sandpack_dem::{Controller, DemError, Elasticity, Material, SimParams, Wall, WallShape, World};
