@@ -2,7 +2,7 @@
 //!
 //! A wall's normal velocity follows the stress error, `u̇ = G (σ_measured − σ_target)`, with
 //! the gain `G = α A / (Σ k_n Δt)` chosen so that one step changes the wall stress by at most
-//! the fraction α of the error (§7, derivation [D]). `Σ k_n` is the sum of the tangent normal
+//! the fraction α of the error (§7, derivation tagged D). `Σ k_n` is the sum of the tangent normal
 //! stiffnesses of the wall's contacts (`Wall::stiffness_sum`), which makes the same gain work
 //! for linear and Hertzian contacts. The speed is capped, which also covers a wall with no
 //! contacts (gain unbounded). `u̇ > 0` moves the wall away from the sample.
