@@ -150,6 +150,10 @@ pub(crate) struct Core {
     pub rebuilds: u64,
     pub skin_used: f64,
     pub rolling: Vec<((u16, u16), RollingParams)>,
+    /// Pair slots carry `Extra` history (rolling resistance or bonds were asked for). Kept
+    /// as a flag, not inferred from `extras`, because a request made while there are no
+    /// slots (before the first step, or a dilute state) must survive every rebuild.
+    pub extras_wanted: bool,
     pub ledger: EnergyLedger,
     pub pending_gravity: f64,
     pub pending_wall: f64,
@@ -455,7 +459,19 @@ impl World {
     }
 
     fn enable_extras(&mut self) {
-        if self.core.extras.len() == self.core.slots.len() && !self.core.slots.is_empty() {
+        self.core.extras_wanted = true;
+        self.ensure_extras();
+    }
+
+    /// Whether pair slots carry rolling/bond history.
+    pub fn extras_wanted(&self) -> bool {
+        self.core.extras_wanted
+    }
+
+    /// Gives every pair slot its `Extra` when they are wanted (fresh history, normal from
+    /// the current positions); a no-op when they already match the slots.
+    fn ensure_extras(&mut self) {
+        if !self.core.extras_wanted || self.core.extras.len() == self.core.slots.len() {
             return;
         }
         let pos = &self.particles.pos;
@@ -654,6 +670,7 @@ impl World {
         if self.core.rebuild_needed {
             self.rebuild(0.0);
         }
+        self.ensure_extras();
         let t1 = std::time::Instant::now();
         let pool = self.pool.clone();
         let run = |w: &mut World| w.compute_forces();
@@ -734,7 +751,8 @@ impl World {
         // slots ascending, wall slots ascending), so both give the same bits.
         let table = &sc.table;
         let rtable = &sc.rtable;
-        let has_extras = !self.core.extras.is_empty();
+        let has_extras = self.core.extras_wanted;
+        debug_assert!(!has_extras || self.core.extras.len() == self.core.slots.len());
         let core = &mut self.core;
 
         let body = |slots: &mut [PairSlot],
@@ -1237,7 +1255,8 @@ impl World {
 
         // Merge on the id key.
         let core = &mut self.core;
-        let has_extras = !core.extras.is_empty();
+        let has_extras = core.extras_wanted;
+        let old_extras = core.extras.len() == core.slots.len();
         let mut old_order: Vec<u32> = (0..core.slots.len() as u32).collect();
         old_order.sort_unstable_by_key(|&k| core.pair_ids[k as usize]);
         let mut new: Vec<([u64; 2], PairSlot, Extra)> = cands
@@ -1272,7 +1291,7 @@ impl World {
                 e.1.shear = o.shear;
                 e.1.fn_ = o.fn_;
                 e.1.flags = o.flags;
-                if has_extras {
+                if has_extras && old_extras {
                     e.2 = core.extras[k];
                 }
                 oi += 1;

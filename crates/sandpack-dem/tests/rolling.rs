@@ -343,3 +343,83 @@ fn engine_rolling_sphere_decelerates_at_the_closed_form_rate() {
         assert!(v2 > 0.0 && v2 < v1);
     }
 }
+
+// Rolling resistance asked for before the first step, while no pair slot exists yet, must
+// still act (it used to be dropped silently), and must survive a checkpoint taken while
+// there are no slots. Same closed form as above: a = μr g R* / (1.4 R), 2 %.
+
+fn settled_pair(rolling_first: bool, checkpoint_gap: bool, rp: RollingParams) -> World {
+    let params = SimParams {
+        law: ContactLaw::Linear,
+        viscous: ViscousDamping::Ratio {
+            normal: 0.3,
+            shear: 0.0,
+        },
+        local_damping: 0.0,
+        gravity: DVec3::new(0.0, 0.0, -G),
+        time_step: TimeStep::Fixed {
+            dt: DT,
+            allow_unstable: false,
+        },
+        skin: 0.0,
+        density_scaling: 1.0,
+        threads: Some(1),
+        reorder: false,
+    };
+    let mut w = World::new(params).unwrap();
+    let m = w
+        .add_material(Material {
+            density: 2650.0,
+            elasticity: Elasticity::Linear { kn: 1e4, ks: 1e4 },
+            friction: 0.5,
+        })
+        .unwrap();
+    w.add_particle(DVec3::new(0.0, 0.0, -RF), RF, m).unwrap();
+    // Far above the floor when a checkpoint is taken without slots (skin = R/2).
+    let z = if checkpoint_gap { 10.0 * RB } else { RB };
+    w.add_particle(DVec3::new(0.0, 0.0, z), RB, m).unwrap();
+    w.particles.flags[0] = FLAG_FIXED_VEL | FLAG_FIXED_SPIN;
+    if rolling_first {
+        w.set_rolling(m, m, Some(rp));
+        assert!(w.extras_wanted());
+    }
+    if checkpoint_gap {
+        w.particles.flags[1] = FLAG_FIXED_VEL;
+        w.run(1, &mut []).unwrap();
+        assert_eq!(w.contact_records().len(), 0);
+        w = World::from_checkpoint(&w.to_checkpoint()).unwrap();
+        assert!(w.extras_wanted());
+        w.particles.flags[1] = 0;
+        w.particles.pos[1] = DVec3::new(0.0, 0.0, RB);
+    }
+    w.run(5000, &mut []).unwrap();
+    if !rolling_first {
+        w.set_rolling(m, m, Some(rp));
+    }
+    w
+}
+
+fn launched_deceleration(w: &mut World) -> f64 {
+    let v0 = 0.01;
+    w.particles.vel[1] = DVec3::new(v0, 0.0, 0.0);
+    w.particles.spin[1] = DVec3::new(0.0, v0 / RB, 0.0);
+    w.run(2000, &mut []).unwrap();
+    let v1 = w.particles.vel[1].x;
+    w.run(8000, &mut []).unwrap();
+    let v2 = w.particles.vel[1].x;
+    (v1 - v2) / (8000.0 * DT)
+}
+
+#[test]
+fn rolling_requested_before_any_contact_is_not_lost() {
+    let expected = 0.1 * G * r_star() / (1.4 * RB);
+    for (first, gap) in [(false, false), (true, false), (true, true)] {
+        let mut w = settled_pair(first, gap, engine_params(0.0));
+        let decel = launched_deceleration(&mut w);
+        eprintln!("rolling set first {first}, checkpoint without slots {gap}: {decel:.5} m/s²");
+        assert!(
+            (decel - expected).abs() < 0.02 * expected,
+            "first {first} gap {gap}: {decel} vs {expected}"
+        );
+    }
+}
