@@ -76,6 +76,10 @@ pub(crate) struct WallSlot {
     /// Tangent normal stiffness of the last step, N/m.
     pub kn: f64,
     pub flags: u8,
+    /// Contact normal of the last step (carries the rolling moment with the contact frame).
+    pub prev_n: DVec3,
+    /// Rolling history (only when the wall has rolling resistance).
+    pub rolling: RollingState,
 }
 
 #[derive(Debug, Clone, Copy, Default)]
@@ -154,6 +158,9 @@ pub(crate) struct Core {
     /// as a flag, not inferred from `extras`, because a request made while there are no
     /// slots (before the first step, or a dilute state) must survive every rebuild.
     pub extras_wanted: bool,
+    /// Rolling resistance of ball–wall contacts per wall index (sorted by wall). Walls carry
+    /// no material id, so the rule is set per wall rather than per material pair.
+    pub wall_rolling: Vec<(u32, RollingParams)>,
     pub ledger: EnergyLedger,
     pub pending_gravity: f64,
     pub pending_wall: f64,
@@ -184,6 +191,8 @@ pub(crate) struct Scratch {
     pub table: Vec<PairConst>,
     pub wtable: Vec<PairConst>,
     pub rtable: Vec<Option<RollingParams>>,
+    /// Rolling parameters per wall index.
+    pub wrtable: Vec<Option<RollingParams>>,
     pub acc: Vec<ChunkAcc>,
     pub iacc: Vec<IntAcc>,
     pub wacc: Vec<ChunkAcc>,
@@ -458,6 +467,44 @@ impl World {
         }
     }
 
+    /// Rolling resistance (physics.md §6.2) for every ball in contact with wall `wall`
+    /// (None = off), with R* = R_ball and the wall's rotational inertia infinite. The law
+    /// uses the contact's own shear stiffness, as for sphere–sphere contacts.
+    pub fn set_wall_rolling(
+        &mut self,
+        wall: usize,
+        p: Option<RollingParams>,
+    ) -> Result<(), DemError> {
+        if wall >= self.walls.len() {
+            return Err(DemError::OutOfRange {
+                field: "wall",
+                value: wall as f64,
+                allowed: "< number of walls",
+            });
+        }
+        if let Some(rp) = &p {
+            rp.validate().map_err(|e| match e {
+                rolling::RollingParamError::OutOfRange {
+                    field,
+                    value,
+                    allowed,
+                } => DemError::OutOfRange {
+                    field,
+                    value,
+                    allowed,
+                },
+            })?;
+        }
+        let key = wall as u32;
+        self.core.wall_rolling.retain(|(k, _)| *k != key);
+        if let Some(rp) = p {
+            self.core.wall_rolling.push((key, rp));
+            self.core.wall_rolling.sort_by_key(|(k, _)| *k);
+        }
+        self.core.dt_valid = false;
+        Ok(())
+    }
+
     fn enable_extras(&mut self) {
         self.core.extras_wanted = true;
         self.ensure_extras();
@@ -613,6 +660,13 @@ impl World {
                         .find(|(k, _)| *k == key)
                         .map(|(_, p)| *p),
                 );
+            }
+        }
+        sc.wrtable.clear();
+        sc.wrtable.resize(self.walls.len(), None);
+        for &(k, rp) in &self.core.wall_rolling {
+            if let Some(e) = sc.wrtable.get_mut(k as usize) {
+                *e = Some(rp);
             }
         }
         sc.wtable.clear();
@@ -950,6 +1004,7 @@ impl World {
         // Wall contacts.
         let walls = &self.walls;
         let wtable = &sc.wtable;
+        let wrtable = &sc.wrtable;
         let wbody = |ws: &mut [WallSlot], outs: &mut [WallOut]| {
             let mut acc = ChunkAcc::default();
             for k in 0..ws.len() {
@@ -965,6 +1020,7 @@ impl World {
                         s.shear = DVec3::ZERO;
                         s.fn_ = 0.0;
                         s.kn = 0.0;
+                        s.rolling = RollingState::default();
                     }
                     outs[k] = WallOut::default();
                     continue;
@@ -972,6 +1028,8 @@ impl World {
                 let delta = r - dist;
                 if s.flags & ACTIVE == 0 {
                     s.shear = DVec3::ZERO;
+                    s.rolling = RollingState::default();
+                    s.prev_n = nrm;
                 }
                 let lb = r - 0.5 * delta;
                 let wi = p.spin[i];
@@ -987,10 +1045,30 @@ impl World {
                 s.flags = if o.sliding { ACTIVE | SLIDING } else { ACTIVE };
                 let f = nrm * o.fn_total + o.fs_total;
                 acc.wall_work += f.dot(vw) * dt;
-                outs[k] = WallOut {
-                    f,
-                    t: -nrm.cross(o.fs_total) * lb,
-                };
+                let mut t = -nrm.cross(o.fs_total) * lb;
+                // The wall is side A (normal wall → ball) and does not spin.
+                if let Some(Some(rp)) = wrtable.get(s.wall as usize) {
+                    let kin = RollingKinematics {
+                        normal: nrm,
+                        prev_normal: s.prev_n,
+                        rel_spin: wi,
+                        r_eff: r,
+                        normal_force: o.fn_elastic.max(0.0),
+                        ks: o.ks,
+                        inertia_eff: rolling::rolling_inertia(
+                            f64::INFINITY,
+                            f64::INFINITY,
+                            r,
+                            p.inertia[i],
+                            p.mass[i],
+                            r,
+                        ),
+                        dt,
+                    };
+                    t += rolling::rolling_update(&mut s.rolling, rp, &kin);
+                }
+                s.prev_n = nrm;
+                outs[k] = WallOut { f, t };
                 acc.elastic += o.elastic_energy;
                 acc.friction += o.friction_loss;
                 acc.viscous += o.viscous_loss;
@@ -1358,6 +1436,8 @@ impl World {
                 e.1.fn_ = old[oi].1.fn_;
                 e.1.kn = old[oi].1.kn;
                 e.1.flags = old[oi].1.flags;
+                e.1.prev_n = old[oi].1.prev_n;
+                e.1.rolling = old[oi].1.rolling;
             }
         }
         core.wslots = wnew.iter().map(|e| e.1).collect();

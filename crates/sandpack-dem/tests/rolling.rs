@@ -423,3 +423,100 @@ fn rolling_requested_before_any_contact_is_not_lost() {
         );
     }
 }
+
+// Rolling resistance against a WALL (a plane floor, z = 0): R* = R_ball and the wall's
+// inertia is infinite, so a sphere launched rolling decelerates at a = μr g R*/(1.4 R)
+// = μr g / 1.4 exactly (no floor curvature here); 2 % as for the sphere floor above.
+fn sphere_on_wall_floor(law: ContactLaw) -> World {
+    use sandpack_dem::{Wall, WallShape};
+    let params = SimParams {
+        law,
+        viscous: ViscousDamping::Ratio {
+            normal: 0.3,
+            shear: 0.0,
+        },
+        local_damping: 0.0,
+        gravity: DVec3::new(0.0, 0.0, -G),
+        time_step: TimeStep::Fixed {
+            dt: DT,
+            allow_unstable: false,
+        },
+        skin: 0.0,
+        density_scaling: 1.0,
+        threads: Some(1),
+        reorder: false,
+    };
+    let elasticity = match law {
+        ContactLaw::Linear => Elasticity::Linear { kn: 1e4, ks: 1e4 },
+        _ => Elasticity::Hertz {
+            shear_modulus: 1e8,
+            poisson: 0.2,
+        },
+    };
+    let mut w = World::new(params).unwrap();
+    let m = w
+        .add_material(Material {
+            density: 2650.0,
+            elasticity,
+            friction: 0.5,
+        })
+        .unwrap();
+    w.add_wall(Wall {
+        shape: WallShape::Plane {
+            point: DVec3::ZERO,
+            normal: DVec3::Z,
+        },
+        elasticity,
+        friction: 0.5,
+        velocity: DVec3::ZERO,
+        radial_velocity: 0.0,
+        force: DVec3::ZERO,
+        contact_count: 0,
+        stiffness_sum: 0.0,
+    })
+    .unwrap();
+    w.add_particle(DVec3::new(0.0, 0.0, RB), RB, m).unwrap();
+    w.run(5000, &mut []).unwrap();
+    w
+}
+
+#[test]
+fn wall_rolling_resistance_decelerates_at_the_closed_form_rate() {
+    for law in [ContactLaw::Linear, ContactLaw::HertzMindlin] {
+        let mut w = sphere_on_wall_floor(law);
+        assert!(w.set_wall_rolling(1, Some(engine_params(0.0))).is_err());
+        let mut bad = engine_params(0.0);
+        bad.mu_r = -1.0;
+        assert!(w.set_wall_rolling(0, Some(bad)).is_err());
+        w.set_wall_rolling(0, Some(engine_params(0.0))).unwrap();
+        let v0 = 0.01;
+        w.particles.vel[0] = DVec3::new(v0, 0.0, 0.0);
+        w.particles.spin[0] = DVec3::new(0.0, v0 / RB, 0.0);
+        w.run(2000, &mut []).unwrap();
+        let v1 = w.particles.vel[0].x;
+        w.run(8000, &mut []).unwrap();
+        let v2 = w.particles.vel[0].x;
+        let decel = (v1 - v2) / (8000.0 * DT);
+        let expected = 0.1 * G / 1.4;
+        eprintln!(
+            "{law:?} on a wall: rolling deceleration {decel:.5} m/s², closed form {expected:.5}"
+        );
+        assert!(
+            (decel - expected).abs() < 0.02 * expected,
+            "{law:?}: {decel} vs {expected}"
+        );
+        let slip = w.particles.vel[0].x - w.particles.spin[0].y * RB;
+        assert!(slip.abs() < 1e-2 * v0, "{law:?}: slip {slip}");
+        // Switched off again: it rolls on freely; what is left is the vibration of the
+        // released rolling and tangential springs (a few % of the rolling-resistance rate).
+        w.set_wall_rolling(0, None).unwrap();
+        w.run(2000, &mut []).unwrap();
+        let v3 = w.particles.vel[0].x;
+        w.run(4000, &mut []).unwrap();
+        let v4 = w.particles.vel[0].x;
+        assert!(
+            (v3 - v4).abs() < 0.1 * expected * 4000.0 * DT,
+            "{law:?}: {v3} {v4}"
+        );
+    }
+}
