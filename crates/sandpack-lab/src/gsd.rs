@@ -85,7 +85,9 @@ pub enum GsdError {
         value: f64,
         d_max: f64,
     },
-    #[error("percentile {p} lies below the curve's first point ({first}); the lowest bin has no lower sieve size")]
+    #[error(
+        "percentile {p} lies below the curve's first point ({first}); the lowest bin has no lower sieve size"
+    )]
     NoLowerEdge { p: f64, first: f64 },
     #[error("percentile {p} must be in (0, 1]")]
     BadPercentile { p: f64 },

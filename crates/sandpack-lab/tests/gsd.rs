@@ -166,7 +166,13 @@ fn uniformity_family_at_fixed_d50() {
     // particles must rise and the mean diameter fall as Cu grows. The thesis's own curves are
     // not published, so its counts are printed for comparison, not asserted.
     let d50 = 297e-6 * (420.0f64 / 297.0).powf(15.0 / 36.0);
-    let table = [(1.53, 13017u64), (2.0, 16852), (2.53, 21112), (3.03, 25855), (3.34, 30482)];
+    let table = [
+        (1.53, 13017u64),
+        (2.0, 16852),
+        (2.53, 21112),
+        (3.03, 25855),
+        (3.34, 30482),
+    ];
     let mut last: Option<(u64, f64)> = None;
     for (cu, thesis_n) in table {
         let g = Gsd::for_uniformity(cu, d50, &US_SIEVES[3..21]).unwrap();

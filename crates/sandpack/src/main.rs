@@ -8,6 +8,7 @@
 mod analyze;
 mod bench;
 mod perm;
+mod run;
 
 use anyhow::Result;
 use clap::{Parser, Subcommand};
@@ -26,6 +27,14 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Run an experiment: specimen, consolidation, shear to the target strain, permeability
+    /// of every snapshot. Without a file, the built-in small triaxial test runs.
+    Run(run::RunArgs),
+    /// Continue a killed run from its last checkpoint.
+    Resume(run::ResumeArgs),
+    /// Only the specimen stage: a dense random pack from the experiment's grain-size
+    /// distribution, porosity and geometry.
+    Pack(run::PackArgs),
     /// Failure analysis of a finished experiment's results folder: porosity, sliding and
     /// non-affine displacement maps, micro-crack statistics.
     Analyze(analyze::AnalyzeArgs),
@@ -66,6 +75,9 @@ fn main() -> ExitCode {
 
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
+        Command::Run(args) => run::run(&args),
+        Command::Resume(args) => run::resume(&args),
+        Command::Pack(args) => run::pack(&args),
         Command::Perm(args) => perm::run(&args),
         Command::Analyze(args) => analyze::run(&args),
         Command::Envelope(args) => analyze::envelope(&args),

@@ -272,12 +272,13 @@ fn principal_views(dir: &Path, r: &PermeabilityReport) -> Result<()> {
             ));
         }
         let lim = r.ellipsoid.semi_axes[0] * 1.15;
+        // The plot area is about 1.45 times wider than tall: widen x so the section keeps its shape.
         let mut axes = Axes::new(
             format!("Principal permeability directions seen from {}", name.to_uppercase()),
             format!("{li} component of √(K/K0)"),
             format!("{lj} component of √(K/K0)"),
         );
-        axes.x_range = Some((-lim, lim));
+        axes.x_range = Some((-1.45 * lim, 1.45 * lim));
         axes.y_range = Some((-lim, lim));
         plot::line_chart(dir.join(format!("principal_from_{name}")), &axes, &series, false)?;
     }
