@@ -1,5 +1,6 @@
 //! The shared DEM benchmark: `bench_dem <pack.txt> [steps]`, the pack as `x y z r` lines in
-//! metres. Prints the report for 1 and 2 threads.
+//! metres. Prints the report for 1 and 2 threads, or for the comma-separated thread counts
+//! given as the third argument (`bench_dem pack.txt 1000 1,2,1`).
 
 use sandpack_dem::bench::seed_benchmark;
 use sandpack_pack::Pack;
@@ -7,10 +8,14 @@ use sandpack_pack::Pack;
 fn main() {
     let mut args = std::env::args().skip(1);
     let Some(path) = args.next() else {
-        eprintln!("usage: bench_dem <pack.txt> [steps]");
+        eprintln!("usage: bench_dem <pack.txt> [steps] [threads,threads,...]");
         std::process::exit(2);
     };
     let steps: u64 = args.next().and_then(|s| s.parse().ok()).unwrap_or(1000);
+    let thread_counts: Vec<usize> = args
+        .next()
+        .map(|s| s.split(',').filter_map(|t| t.parse().ok()).collect())
+        .unwrap_or_else(|| vec![1, 2]);
     let text = match std::fs::read_to_string(&path) {
         Ok(t) => t,
         Err(e) => {
@@ -42,7 +47,7 @@ fn main() {
             std::process::exit(1);
         }
     };
-    for threads in [1, 2] {
+    for threads in thread_counts {
         let r = seed_benchmark(&pack, threads, steps);
         let ps = r.particles as f64 * r.steps as f64;
         println!(

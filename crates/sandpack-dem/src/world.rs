@@ -184,16 +184,18 @@ pub struct StageTimes {
 /// Buffers rebuilt every step (not part of the state).
 #[derive(Default)]
 pub(crate) struct Scratch {
-    pub out: Vec<PairOut>,
-    /// Contact moments on B (rolling resistance, bonds), only when extras are in use.
-    pub mout: Vec<DVec3>,
+    pub plan: Plan,
+    pub bufs: Vec<BlockBuf>,
+    /// Contact energies of this step (elastic, friction, viscous) per particle, each pair's
+    /// on its lower particle (in slot order that index only grows, so the writes stream).
+    pub pe: Vec<[f64; 3]>,
+    pub pesum: Vec<[f64; 3]>,
     pub wout: Vec<WallOut>,
     pub table: Vec<PairConst>,
     pub wtable: Vec<PairConst>,
     pub rtable: Vec<Option<RollingParams>>,
     /// Rolling parameters per wall index.
     pub wrtable: Vec<Option<RollingParams>>,
-    pub acc: Vec<ChunkAcc>,
     pub iacc: Vec<IntAcc>,
     pub wacc: Vec<ChunkAcc>,
     pub times: StageTimes,
@@ -217,7 +219,6 @@ pub(crate) struct ChunkAcc {
     viscous: f64,
     /// Work the walls will do on the particles during this step's wall motion.
     wall_work: f64,
-    cracks: Vec<(u32, CrackMode, f64, f64)>,
 }
 
 #[derive(Debug, Default, Clone, Copy)]
@@ -837,7 +838,20 @@ impl World {
         Ok(())
     }
 
-    /// Computes contact forces, then gathers them; returns when the gather started.
+    /// Computes contact forces and sums them into the particles; returns when the second
+    /// phase (cross-block pairs and walls) started.
+    ///
+    /// The particles are split into contiguous blocks, one per thread, balanced on pair
+    /// slots (after the spatial reorder most pairs lie inside a block). A block owns the
+    /// pair slots whose lower particle index it holds and sums them straight into its own
+    /// particles. A pair reaching into a later block (a cross pair) is computed by the block
+    /// holding its upper particle, before its own pairs, on a copy of the pair's history;
+    /// the lower particle receives it in phase 2 from that copy, which is also written back.
+    /// Every particle's sum therefore runs: gravity, pairs in ascending partner index, walls
+    /// in wall-slot order — the order a single block gives — so the bits do not depend on
+    /// the number of threads. Contact energies are summed on the lower particle of each pair
+    /// (own pairs in phase 1, cross pairs in phase 2, so ascending partner again), then over
+    /// fixed particle chunks in chunk order.
     fn compute_forces(&mut self) -> std::time::Instant {
         let n = self.particles.len();
         let dt = self.dt;
@@ -851,14 +865,25 @@ impl World {
         self.core.pending_gravity = 0.0;
         self.core.pending_wall = 0.0;
 
-        let np = self.core.slots.len();
-        let sc = &mut self.scratch;
-        let sequential = rayon::current_num_threads() == 1;
-        sc.out.resize(
-            if sequential { CHUNK.min(np) } else { np },
-            PairOut::default(),
+        let threads = rayon::current_num_threads().max(1);
+        let has_extras = self.core.extras_wanted;
+        debug_assert!(!has_extras || self.core.extras.len() == self.core.slots.len());
+        let key = (
+            self.core.rebuilds,
+            threads,
+            n,
+            self.core.slots.len(),
+            self.core.wslots.len(),
         );
+        if self.scratch.plan.key != Some(key) {
+            self.scratch.plan = Plan::new(&self.core.slots, &self.core.wslots, n, threads);
+            self.scratch.plan.key = Some(key);
+        }
+        let sc = &mut self.scratch;
+        let nb = sc.plan.pb.len() - 1;
+        sc.bufs.resize_with(nb, BlockBuf::default);
         sc.wout.resize(self.core.wslots.len(), WallOut::default());
+        sc.pe.resize(n, [0.0; 3]);
         let parts = &mut self.particles;
         let force = &mut parts.force;
         let torque = &mut parts.torque;
@@ -873,208 +898,11 @@ impl World {
         };
         let g = self.params.gravity;
         let inv_scale = 1.0 / self.params.density_scaling;
-        // One thread: scatter each chunk's outputs straight into the particles. The sum per
-        // particle then runs in the same order as the parallel CSR gather (gravity, pair
-        // slots ascending, wall slots ascending), so both give the same bits.
         let table = &sc.table;
         let rtable = &sc.rtable;
-        let has_extras = self.core.extras_wanted;
-        debug_assert!(!has_extras || self.core.extras.len() == self.core.slots.len());
         let core = &mut self.core;
 
-        let body = |slots: &mut [PairSlot],
-                    outs: &mut [PairOut],
-                    extras: &mut [Extra],
-                    mouts: &mut [DVec3],
-                    base: usize| {
-            let mut acc = ChunkAcc::default();
-            for k in 0..slots.len() {
-                let s = &mut slots[k];
-                let (i, j) = (s.a as usize, s.b as usize);
-                let xa = p.pos[i];
-                let xb = p.pos[j];
-                let d = xb - xa;
-                let (ra, rb) = (p.radius[i], p.radius[j]);
-                let sumr = ra + rb;
-                let dist2 = d.length_squared();
-                let bonded = has_extras && extras[k].bond.is_some();
-                if dist2 >= sumr * sumr && !bonded {
-                    if s.flags != 0 {
-                        s.flags = 0;
-                        s.shear = DVec3::ZERO;
-                        s.fn_ = 0.0;
-                        if has_extras {
-                            extras[k].rolling = RollingState::default();
-                        }
-                    }
-                    outs[k] = PairOut::default();
-                    if has_extras {
-                        mouts[k] = DVec3::ZERO;
-                    }
-                    continue;
-                }
-                let dist = dist2.sqrt();
-                let nrm = d * (1.0 / dist);
-                let delta = sumr - dist;
-                let la = ra - 0.5 * delta;
-                let lb = rb - 0.5 * delta;
-                let (wa, wb) = (p.spin[i], p.spin[j]);
-                let v = (p.vel[j] - wb.cross(nrm) * lb) - (p.vel[i] + wa.cross(nrm) * la);
-                let mut f = DVec3::ZERO;
-                let mut ft = DVec3::ZERO;
-                let mut moment = DVec3::ZERO;
-                let (ma, mb) = (p.material[i] as usize, p.material[j] as usize);
-                if delta > 0.0 {
-                    if s.flags & ACTIVE == 0 {
-                        s.flags = ACTIVE;
-                        s.shear = DVec3::ZERO;
-                        if has_extras {
-                            extras[k].rolling = RollingState::default();
-                            if !bonded {
-                                extras[k].prev_n = nrm;
-                            }
-                        }
-                    }
-                    let twist = 0.5 * (wa + wb).dot(nrm) * dt;
-                    let fs_rot = law::rotate_shear(s.shear, nrm, twist);
-                    let c = &table[ma * nm + mb];
-                    let r_eff = ra * rb / sumr;
-                    let (m1, m2) = (p.mass[i], p.mass[j]);
-                    let m_eff = m1 * m2 / (m1 + m2);
-                    let o = law::contact_force(c, delta, r_eff, m_eff, nrm, v, fs_rot, dt);
-                    s.shear = o.fs;
-                    s.fn_ = o.fn_elastic;
-                    s.flags = if o.sliding { ACTIVE | SLIDING } else { ACTIVE };
-                    f = nrm * o.fn_total + o.fs_total;
-                    ft = o.fs_total;
-                    acc.elastic += o.elastic_energy;
-                    acc.friction += o.friction_loss;
-                    acc.viscous += o.viscous_loss;
-                    if has_extras && let Some(rp) = &rtable[ma * nm + mb] {
-                        let ia = p.inertia[i] + m1 * ra * ra;
-                        let ib = p.inertia[j] + m2 * rb * rb;
-                        let kin = RollingKinematics {
-                            normal: nrm,
-                            prev_normal: extras[k].prev_n,
-                            rel_spin: wb - wa,
-                            r_eff,
-                            normal_force: o.fn_elastic.max(0.0),
-                            ks: o.ks,
-                            inertia_eff: ia * ib / (ia + ib),
-                            dt,
-                        };
-                        moment += rolling::rolling_update(&mut extras[k].rolling, rp, &kin);
-                    }
-                } else if s.flags != 0 {
-                    s.flags = 0;
-                    s.shear = DVec3::ZERO;
-                    s.fn_ = 0.0;
-                    if has_extras {
-                        extras[k].rolling = RollingState::default();
-                    }
-                }
-                if bonded {
-                    let ex = &mut extras[k];
-                    let kin = BondKinematics {
-                        normal: nrm,
-                        prev_normal: ex.prev_n,
-                        rel_vel: v,
-                        rel_spin: wb - wa,
-                        mean_spin: 0.5 * (wa + wb),
-                        dt,
-                    };
-                    let bs = ex.bond.as_mut().expect("bonded");
-                    match bond::bond_update(bs, &kin) {
-                        BondOutcome::Intact {
-                            force_on_b,
-                            moment_on_b,
-                        } => {
-                            f += force_on_b;
-                            ft += force_on_b;
-                            moment += moment_on_b;
-                        }
-                        BondOutcome::Broken {
-                            mode,
-                            normal_stress,
-                            shear_stress,
-                        } => {
-                            ex.bond = None;
-                            acc.cracks
-                                .push(((base + k) as u32, mode, normal_stress, shear_stress));
-                        }
-                    }
-                }
-                if has_extras {
-                    extras[k].prev_n = nrm;
-                    mouts[k] = moment;
-                }
-                outs[k] = PairOut {
-                    f,
-                    tq: -nrm.cross(ft),
-                    la,
-                    lb,
-                };
-            }
-            acc
-        };
-
-        if sequential {
-            for i in 0..n {
-                force[i] = g * (p.mass[i] * inv_scale);
-                torque[i] = DVec3::ZERO;
-            }
-            if has_extras {
-                sc.mout.resize(CHUNK.min(np), DVec3::ZERO);
-            } else {
-                sc.mout.clear();
-            }
-            sc.acc.clear();
-            for (c, chunk) in core.slots.chunks_mut(CHUNK).enumerate() {
-                let len = chunk.len();
-                let base = c * CHUNK;
-                let (ex, mo): (&mut [Extra], &mut [DVec3]) = if has_extras {
-                    (&mut core.extras[base..base + len], &mut sc.mout[..len])
-                } else {
-                    (&mut [], &mut [])
-                };
-                let a = body(chunk, &mut sc.out[..len], ex, mo, base);
-                sc.acc.push(a);
-                for (k, s) in chunk.iter().enumerate() {
-                    let o = &sc.out[k];
-                    let (i, j) = (s.a as usize, s.b as usize);
-                    force[i] -= o.f;
-                    torque[i] += o.tq * o.la;
-                    if has_extras {
-                        torque[i] -= mo[k];
-                    }
-                    force[j] += o.f;
-                    torque[j] += o.tq * o.lb;
-                    if has_extras {
-                        torque[j] += mo[k];
-                    }
-                }
-            }
-        } else if has_extras {
-            sc.mout.resize(np, DVec3::ZERO);
-            core.slots
-                .par_chunks_mut(CHUNK)
-                .zip(sc.out.par_chunks_mut(CHUNK))
-                .zip(core.extras.par_chunks_mut(CHUNK))
-                .zip(sc.mout.par_chunks_mut(CHUNK))
-                .enumerate()
-                .map(|(c, (((s, o), e), m))| body(s, o, e, m, c * CHUNK))
-                .collect_into_vec(&mut sc.acc);
-        } else {
-            sc.mout.clear();
-            core.slots
-                .par_chunks_mut(CHUNK)
-                .zip(sc.out.par_chunks_mut(CHUNK))
-                .enumerate()
-                .map(|(c, (s, o))| body(s, o, &mut [], &mut [], c * CHUNK))
-                .collect_into_vec(&mut sc.acc);
-        }
-
-        // Wall contacts.
+        // Wall contacts first: they are summed last into each particle, in phase 2.
         let walls = &self.walls;
         let wtable = &sc.wtable;
         let wrtable = &sc.wrtable;
@@ -1153,101 +981,271 @@ impl World {
             .zip(sc.wout.par_chunks_mut(CHUNK))
             .map(|(s, o)| wbody(s, o))
             .collect_into_vec(&mut sc.wacc);
-        let wacc = &sc.wacc;
 
-        // Reduce energies and cracks in chunk order.
+        let kern = Kern {
+            p: &p,
+            table,
+            rtable,
+            nm,
+            dt,
+            has_extras,
+        };
+
+        // Copies of the cross pairs' history for the blocks that compute them.
+        {
+            let slots = &core.slots;
+            let extras = &core.extras;
+            sc.bufs
+                .par_iter_mut()
+                .zip(sc.plan.xin.par_iter())
+                .for_each(|(b, xin)| {
+                    b.xs.clear();
+                    b.xs.extend(xin.iter().map(|&k| slots[k as usize]));
+                    b.xe.clear();
+                    if has_extras {
+                        b.xe.extend(xin.iter().map(|&k| extras[k as usize]));
+                    }
+                    b.xo.resize(xin.len(), PairOut::default());
+                    b.xen.resize(xin.len(), [0.0; 3]);
+                    b.xm.resize(if has_extras { xin.len() } else { 0 }, DVec3::ZERO);
+                    b.outs.resize(CHUNK, PairOut::default());
+                    b.mouts
+                        .resize(if has_extras { CHUNK } else { 0 }, DVec3::ZERO);
+                    b.cracks.clear();
+                });
+        }
+
+        // Phase 1: per block, gravity, then the cross pairs it computes (upper side), then
+        // its own pairs (both sides).
+        let plan = &sc.plan;
+        let zero_bounds = vec![0usize; nb + 1];
+        {
+            let fs = split_by(&mut force[..], &plan.pb);
+            let ts = split_by(&mut torque[..], &plan.pb);
+            let pes = split_by(&mut sc.pe[..], &plan.pb);
+            let ss = split_by(&mut core.slots[..], &plan.sb);
+            let es = if has_extras {
+                split_by(&mut core.extras[..], &plan.sb)
+            } else {
+                split_by(&mut [][..], &zero_bounds)
+            };
+            fs.into_par_iter()
+                .zip(ts)
+                .zip(pes)
+                .zip(ss)
+                .zip(es)
+                .zip(sc.bufs.par_iter_mut())
+                .enumerate()
+                .for_each(|(b, (((((fo, to), pe), sl), ex), buf))| {
+                    let p0 = plan.pb[b];
+                    let p1 = plan.pb[b + 1];
+                    let s0 = plan.sb[b];
+                    for k in 0..fo.len() {
+                        fo[k] = g * (p.mass[p0 + k] * inv_scale);
+                        to[k] = DVec3::ZERO;
+                        pe[k] = [0.0; 3];
+                    }
+                    let mut dummy = Extra::default();
+                    for q in 0..buf.xs.len() {
+                        let s = &mut buf.xs[q];
+                        let b_is_hi = s.b > s.a;
+                        let hi = s.a.max(s.b) as usize - p0;
+                        let e = if has_extras {
+                            &mut buf.xe[q]
+                        } else {
+                            &mut dummy
+                        };
+                        buf.xen[q] = [0.0; 3];
+                        let (o, m, cr) = kern.pair(s, e, &mut buf.xen[q]);
+                        if let Some((mode, ns, ss)) = cr {
+                            buf.cracks.push((plan.xin[b][q], mode, ns, ss));
+                        }
+                        if b_is_hi {
+                            side_b(&mut fo[hi], &mut to[hi], &o, m, has_extras);
+                        } else {
+                            side_a(&mut fo[hi], &mut to[hi], &o, m, has_extras);
+                        }
+                        buf.xo[q] = o;
+                        if has_extras {
+                            buf.xm[q] = m;
+                        }
+                    }
+                    // Own slots come in ascending lower index: sum each particle's run of
+                    // energies in registers and store it when the run ends.
+                    let mut run_lo = usize::MAX;
+                    let mut run = [0.0f64; 3];
+                    for (c, chunk) in sl.chunks_mut(CHUNK).enumerate() {
+                        let base = c * CHUNK;
+                        for k in 0..chunk.len() {
+                            let s = &mut chunk[k];
+                            let hi = s.a.max(s.b) as usize;
+                            if hi >= p1 {
+                                continue;
+                            }
+                            let e = if has_extras {
+                                &mut ex[base + k]
+                            } else {
+                                &mut dummy
+                            };
+                            let lo = s.a.min(s.b) as usize - p0;
+                            if lo != run_lo {
+                                if run_lo != usize::MAX {
+                                    pe[run_lo] = run;
+                                }
+                                run_lo = lo;
+                                run = [0.0; 3];
+                            }
+                            let (o, m, cr) = kern.pair(s, e, &mut run);
+                            if let Some((mode, ns, ss)) = cr {
+                                buf.cracks.push(((s0 + base + k) as u32, mode, ns, ss));
+                            }
+                            buf.outs[k] = o;
+                            if has_extras {
+                                buf.mouts[k] = m;
+                            }
+                        }
+                        for k in 0..chunk.len() {
+                            let s = &chunk[k];
+                            let (i, j) = (s.a as usize, s.b as usize);
+                            if i.max(j) >= p1 {
+                                continue;
+                            }
+                            let o = &buf.outs[k];
+                            let m = if has_extras {
+                                buf.mouts[k]
+                            } else {
+                                DVec3::ZERO
+                            };
+                            side_a(&mut fo[i - p0], &mut to[i - p0], o, m, has_extras);
+                            side_b(&mut fo[j - p0], &mut to[j - p0], o, m, has_extras);
+                        }
+                    }
+                    if run_lo != usize::MAX {
+                        pe[run_lo] = run;
+                    }
+                });
+        }
+
+        // Phase 2: per block, the lower side of its cross pairs (their history written
+        // back), then the walls.
+        let t_gather = std::time::Instant::now();
+        {
+            let bufs = &sc.bufs;
+            let wout = &sc.wout;
+            let wslots = &core.wslots;
+            let fs = split_by(&mut force[..], &plan.pb);
+            let ts = split_by(&mut torque[..], &plan.pb);
+            let pes = split_by(&mut sc.pe[..], &plan.pb);
+            let ss = split_by(&mut core.slots[..], &plan.sb);
+            let es = if has_extras {
+                split_by(&mut core.extras[..], &plan.sb)
+            } else {
+                split_by(&mut [][..], &zero_bounds)
+            };
+            fs.into_par_iter()
+                .zip(ts)
+                .zip(pes)
+                .zip(ss)
+                .zip(es)
+                .enumerate()
+                .for_each(|(b, ((((fo, to), pe), sl), ex))| {
+                    let p0 = plan.pb[b];
+                    let s0 = plan.sb[b];
+                    for &(k, hb, q) in &plan.xout[b] {
+                        let src = &bufs[hb as usize];
+                        let (k, q) = (k as usize - s0, q as usize);
+                        let s = src.xs[q];
+                        sl[k] = s;
+                        let m = if has_extras {
+                            ex[k] = src.xe[q];
+                            src.xm[q]
+                        } else {
+                            DVec3::ZERO
+                        };
+                        let lo = s.a.min(s.b) as usize - p0;
+                        let en = &src.xen[q];
+                        pe[lo][0] += en[0];
+                        pe[lo][1] += en[1];
+                        pe[lo][2] += en[2];
+                        if s.a < s.b {
+                            side_a(&mut fo[lo], &mut to[lo], &src.xo[q], m, has_extras);
+                        } else {
+                            side_b(&mut fo[lo], &mut to[lo], &src.xo[q], m, has_extras);
+                        }
+                    }
+                    for &k in &plan.wl[b] {
+                        let k = k as usize;
+                        let i = wslots[k].p as usize - p0;
+                        fo[i] += wout[k].f;
+                        to[i] += wout[k].t;
+                    }
+                });
+        }
+        debug_assert_eq!(force.len(), n);
+
+        // Energies: per particle, then fixed particle chunks in order, then walls.
+        sc.pe
+            .par_chunks(CHUNK)
+            .map(|c| {
+                let mut a = [0.0; 3];
+                for e in c {
+                    a[0] += e[0];
+                    a[1] += e[1];
+                    a[2] += e[2];
+                }
+                a
+            })
+            .collect_into_vec(&mut sc.pesum);
         let mut elastic = 0.0;
-        for a in sc.acc.iter().chain(wacc.iter()) {
+        for a in &sc.pesum {
+            elastic += a[0];
+            core.ledger.friction += a[1];
+            core.ledger.viscous_damping += a[2];
+        }
+        for a in sc.wacc.iter() {
             elastic += a.elastic;
             core.ledger.friction += a.friction;
             core.ledger.viscous_damping += a.viscous;
             core.pending_wall += a.wall_work;
         }
         core.ledger.elastic = elastic;
-        for a in sc.acc.iter() {
-            for &(slot, mode, ns, ss) in &a.cracks {
-                let s = &core.slots[slot as usize];
-                let (i, j) = (s.a as usize, s.b as usize);
-                let d = p.pos[j] - p.pos[i];
-                let dist = d.length();
-                let nrm = d / dist;
-                let gap = dist - p.radius[i] - p.radius[j];
-                let c = p.pos[i] + nrm * (p.radius[i] + 0.5 * gap);
-                match mode {
-                    CrackMode::Tensile => core.broken_tensile += 1,
-                    CrackMode::Shear => core.broken_shear += 1,
-                }
-                self.cracks.push(Crack {
-                    step,
-                    time,
-                    axial_strain: tag,
-                    position: c.to_array(),
-                    normal: nrm.to_array(),
-                    radius: 0.5 * (p.radius[i] + p.radius[j]),
-                    thickness: gap.max(0.0),
-                    mode,
-                    ids: core.pair_ids[slot as usize],
-                    normal_stress: ns,
-                    shear_stress: ss,
-                });
-            }
-        }
 
-        let t_gather = std::time::Instant::now();
-        let wout = &sc.wout;
-        if sequential {
-            for (s, o) in core.wslots.iter().zip(wout.iter()) {
-                force[s.p as usize] += o.f;
-                torque[s.p as usize] += o.t;
+        // Cracks in slot order.
+        let mut cracks: Vec<(u32, CrackMode, f64, f64)> = sc
+            .bufs
+            .iter()
+            .flat_map(|b| b.cracks.iter().copied())
+            .collect();
+        cracks.sort_unstable_by_key(|c| c.0);
+        for (slot, mode, ns, ss) in cracks {
+            let s = &core.slots[slot as usize];
+            let (i, j) = (s.a as usize, s.b as usize);
+            let d = p.pos[j] - p.pos[i];
+            let dist = d.length();
+            let nrm = d / dist;
+            let gap = dist - p.radius[i] - p.radius[j];
+            let c = p.pos[i] + nrm * (p.radius[i] + 0.5 * gap);
+            match mode {
+                CrackMode::Tensile => core.broken_tensile += 1,
+                CrackMode::Shear => core.broken_shear += 1,
             }
-        } else {
-            // Gather per particle in CSR order; add gravity on the true mass.
-            let out = &sc.out;
-            let mout = &sc.mout;
-            let has_m = !mout.is_empty();
-            let csr_start = &core.csr_start;
-            let csr = &core.csr;
-            let mass = p.mass;
-            force
-                .par_chunks_mut(CHUNK)
-                .zip(torque.par_chunks_mut(CHUNK))
-                .enumerate()
-                .for_each(|(c, (fo, to))| {
-                    for k in 0..fo.len() {
-                        let i = c * CHUNK + k;
-                        let mut f = g * (mass[i] * inv_scale);
-                        let mut t = DVec3::ZERO;
-                        for &e in &csr[csr_start[i] as usize..csr_start[i + 1] as usize] {
-                            if e & WALL_BIT != 0 {
-                                let o = &wout[(e & !WALL_BIT) as usize];
-                                f += o.f;
-                                t += o.t;
-                            } else {
-                                let k = (e >> 1) as usize;
-                                let o = &out[k];
-                                if e & 1 == 0 {
-                                    f -= o.f;
-                                    t += o.tq * o.la;
-                                    if has_m {
-                                        t -= mout[k];
-                                    }
-                                } else {
-                                    f += o.f;
-                                    t += o.tq * o.lb;
-                                    if has_m {
-                                        t += mout[k];
-                                    }
-                                }
-                            }
-                        }
-                        fo[k] = f;
-                        to[k] = t;
-                    }
-                });
+            self.cracks.push(Crack {
+                step,
+                time,
+                axial_strain: tag,
+                position: c.to_array(),
+                normal: nrm.to_array(),
+                radius: 0.5 * (p.radius[i] + p.radius[j]),
+                thickness: gap.max(0.0),
+                mode,
+                ids: core.pair_ids[slot as usize],
+                normal_stress: ns,
+                shear_stress: ss,
+            });
         }
-        debug_assert_eq!(force.len(), n);
 
         // Wall outputs in slot order.
+        let wout = &sc.wout;
         for w in self.walls.iter_mut() {
             w.force = DVec3::ZERO;
             w.contact_count = 0;
@@ -1596,8 +1594,18 @@ impl World {
 
     pub(crate) fn scratch_bytes(&self) -> usize {
         let s = &self.scratch;
-        s.out.capacity() * std::mem::size_of::<PairOut>()
-            + s.wout.capacity() * std::mem::size_of::<WallOut>()
+        let bufs: usize = s
+            .bufs
+            .iter()
+            .map(|b| {
+                b.xs.capacity() * std::mem::size_of::<PairSlot>()
+                    + b.xe.capacity() * std::mem::size_of::<Extra>()
+                    + (b.xo.capacity() + b.outs.capacity()) * std::mem::size_of::<PairOut>()
+                    + (b.xm.capacity() + b.mouts.capacity()) * std::mem::size_of::<DVec3>()
+            })
+            .sum();
+        bufs + s.wout.capacity() * std::mem::size_of::<WallOut>()
+            + s.pe.capacity() * std::mem::size_of::<[f64; 3]>()
     }
 
     #[allow(clippy::too_many_arguments)]
@@ -1629,5 +1637,274 @@ impl World {
             scratch: Scratch::default(),
             pool,
         })
+    }
+}
+
+/// Side A of a pair output into particle A's sums (force on A = −f).
+#[inline(always)]
+fn side_a(f: &mut DVec3, t: &mut DVec3, o: &PairOut, m: DVec3, has_m: bool) {
+    *f -= o.f;
+    *t += o.tq * o.la;
+    if has_m {
+        *t -= m;
+    }
+}
+
+/// Side B of a pair output into particle B's sums.
+#[inline(always)]
+fn side_b(f: &mut DVec3, t: &mut DVec3, o: &PairOut, m: DVec3, has_m: bool) {
+    *f += o.f;
+    *t += o.tq * o.lb;
+    if has_m {
+        *t += m;
+    }
+}
+
+/// `s` cut at the ascending `bounds` (first 0 … last `s.len()`) into disjoint pieces.
+fn split_by<'a, T>(mut s: &'a mut [T], bounds: &[usize]) -> Vec<&'a mut [T]> {
+    let mut out = Vec::with_capacity(bounds.len().saturating_sub(1));
+    for w in bounds.windows(2) {
+        let (a, rest) = std::mem::take(&mut s).split_at_mut(w[1] - w[0]);
+        out.push(a);
+        s = rest;
+    }
+    out
+}
+
+/// Work split of the force computation over blocks of particles (see `compute_forces`).
+#[derive(Debug, Default, Clone)]
+pub(crate) struct Plan {
+    /// (rebuilds, threads, particles, pair slots, wall slots) it was made for.
+    pub key: Option<(u64, usize, usize, usize, usize)>,
+    /// Particle bounds of the blocks.
+    pub pb: Vec<usize>,
+    /// Pair-slot bounds: block b owns slots whose lower particle lies in block b.
+    pub sb: Vec<usize>,
+    /// Per block: cross slots whose upper particle it holds, in slot order.
+    pub xin: Vec<Vec<u32>>,
+    /// Per block: (slot, computing block, position in its `xin`) of the cross slots whose
+    /// lower particle it holds, in slot order.
+    pub xout: Vec<Vec<(u32, u32, u32)>>,
+    /// Per block: wall slots of its particles, in wall-slot order.
+    pub wl: Vec<Vec<u32>>,
+}
+
+impl Plan {
+    fn new(slots: &[PairSlot], wslots: &[WallSlot], n: usize, threads: usize) -> Plan {
+        let np = slots.len();
+        let lo = |s: &PairSlot| s.a.min(s.b) as usize;
+        let t = threads.clamp(1, n.max(1));
+        let mut pb = vec![0usize];
+        for k in 1..t {
+            let target = k * np / t;
+            let b = if target < np {
+                lo(&slots[target])
+            } else {
+                n * k / t
+            };
+            let prev = *pb.last().unwrap_or(&0);
+            pb.push(b.clamp(prev, n));
+        }
+        pb.push(n);
+        let sb: Vec<usize> = pb
+            .iter()
+            .map(|&b| slots.partition_point(|s| lo(s) < b))
+            .collect();
+        let block_of = |i: usize| pb[1..].partition_point(|&e| e <= i);
+        let nb = pb.len() - 1;
+        let mut xin = vec![Vec::new(); nb];
+        let mut xout = vec![Vec::new(); nb];
+        for blo in 0..nb {
+            for k in sb[blo]..sb[blo + 1] {
+                let s = &slots[k];
+                let hi = s.a.max(s.b) as usize;
+                if hi >= pb[blo + 1] {
+                    let bhi = block_of(hi);
+                    xout[blo].push((k as u32, bhi as u32, xin[bhi].len() as u32));
+                    xin[bhi].push(k as u32);
+                }
+            }
+        }
+        let mut wl = vec![Vec::new(); nb];
+        for (k, w) in wslots.iter().enumerate() {
+            wl[block_of(w.p as usize)].push(k as u32);
+        }
+        Plan {
+            key: None,
+            pb,
+            sb,
+            xin,
+            xout,
+            wl,
+        }
+    }
+}
+
+/// Per-block buffers of the force computation.
+#[derive(Default)]
+pub(crate) struct BlockBuf {
+    /// Copies of the cross slots this block computes, and their outputs.
+    xs: Vec<PairSlot>,
+    xe: Vec<Extra>,
+    xo: Vec<PairOut>,
+    xm: Vec<DVec3>,
+    xen: Vec<[f64; 3]>,
+    /// One chunk of own-slot outputs.
+    outs: Vec<PairOut>,
+    mouts: Vec<DVec3>,
+    cracks: Vec<(u32, CrackMode, f64, f64)>,
+}
+
+/// Everything the pair kernel reads besides the slot itself.
+struct Kern<'a> {
+    p: &'a Ctx<'a>,
+    table: &'a [PairConst],
+    rtable: &'a [Option<RollingParams>],
+    nm: usize,
+    dt: f64,
+    has_extras: bool,
+}
+
+impl Kern<'_> {
+    /// One pair slot: output (force on B, torque direction, lever arms), contact moment on
+    /// B, energies added to `en`, and a crack when its bond broke.
+    #[inline(always)]
+    fn pair(
+        &self,
+        s: &mut PairSlot,
+        ex: &mut Extra,
+        en: &mut [f64; 3],
+    ) -> (PairOut, DVec3, Option<(CrackMode, f64, f64)>) {
+        let (p, table, rtable, nm, dt, has_extras) = (
+            self.p,
+            self.table,
+            self.rtable,
+            self.nm,
+            self.dt,
+            self.has_extras,
+        );
+        let (i, j) = (s.a as usize, s.b as usize);
+        let xa = p.pos[i];
+        let xb = p.pos[j];
+        let d = xb - xa;
+        let (ra, rb) = (p.radius[i], p.radius[j]);
+        let sumr = ra + rb;
+        let dist2 = d.length_squared();
+        let bonded = has_extras && ex.bond.is_some();
+        if dist2 >= sumr * sumr && !bonded {
+            if s.flags != 0 {
+                s.flags = 0;
+                s.shear = DVec3::ZERO;
+                s.fn_ = 0.0;
+                if has_extras {
+                    ex.rolling = RollingState::default();
+                }
+            }
+            return (PairOut::default(), DVec3::ZERO, None);
+        }
+        let dist = dist2.sqrt();
+        let nrm = d * (1.0 / dist);
+        let delta = sumr - dist;
+        let la = ra - 0.5 * delta;
+        let lb = rb - 0.5 * delta;
+        let (wa, wb) = (p.spin[i], p.spin[j]);
+        let v = (p.vel[j] - wb.cross(nrm) * lb) - (p.vel[i] + wa.cross(nrm) * la);
+        let mut f = DVec3::ZERO;
+        let mut ft = DVec3::ZERO;
+        let mut moment = DVec3::ZERO;
+        let mut crack = None;
+        let (ma, mb) = (p.material[i] as usize, p.material[j] as usize);
+        if delta > 0.0 {
+            if s.flags & ACTIVE == 0 {
+                s.flags = ACTIVE;
+                s.shear = DVec3::ZERO;
+                if has_extras {
+                    ex.rolling = RollingState::default();
+                    if !bonded {
+                        ex.prev_n = nrm;
+                    }
+                }
+            }
+            let twist = 0.5 * (wa + wb).dot(nrm) * dt;
+            let fs_rot = law::rotate_shear(s.shear, nrm, twist);
+            let c = &table[ma * nm + mb];
+            let r_eff = ra * rb / sumr;
+            let (m1, m2) = (p.mass[i], p.mass[j]);
+            let m_eff = m1 * m2 / (m1 + m2);
+            let o = law::contact_force(c, delta, r_eff, m_eff, nrm, v, fs_rot, dt);
+            s.shear = o.fs;
+            s.fn_ = o.fn_elastic;
+            s.flags = if o.sliding { ACTIVE | SLIDING } else { ACTIVE };
+            f = nrm * o.fn_total + o.fs_total;
+            ft = o.fs_total;
+            en[0] += o.elastic_energy;
+            en[1] += o.friction_loss;
+            en[2] += o.viscous_loss;
+            if has_extras && let Some(rp) = &rtable[ma * nm + mb] {
+                let ia = p.inertia[i] + m1 * ra * ra;
+                let ib = p.inertia[j] + m2 * rb * rb;
+                let kin = RollingKinematics {
+                    normal: nrm,
+                    prev_normal: ex.prev_n,
+                    rel_spin: wb - wa,
+                    r_eff,
+                    normal_force: o.fn_elastic.max(0.0),
+                    ks: o.ks,
+                    inertia_eff: ia * ib / (ia + ib),
+                    dt,
+                };
+                moment += rolling::rolling_update(&mut ex.rolling, rp, &kin);
+            }
+        } else if s.flags != 0 {
+            s.flags = 0;
+            s.shear = DVec3::ZERO;
+            s.fn_ = 0.0;
+            if has_extras {
+                ex.rolling = RollingState::default();
+            }
+        }
+        if bonded {
+            let kin = BondKinematics {
+                normal: nrm,
+                prev_normal: ex.prev_n,
+                rel_vel: v,
+                rel_spin: wb - wa,
+                mean_spin: 0.5 * (wa + wb),
+                dt,
+            };
+            if let Some(bs) = ex.bond.as_mut() {
+                match bond::bond_update(bs, &kin) {
+                    BondOutcome::Intact {
+                        force_on_b,
+                        moment_on_b,
+                    } => {
+                        f += force_on_b;
+                        ft += force_on_b;
+                        moment += moment_on_b;
+                    }
+                    BondOutcome::Broken {
+                        mode,
+                        normal_stress,
+                        shear_stress,
+                    } => {
+                        ex.bond = None;
+                        crack = Some((mode, normal_stress, shear_stress));
+                    }
+                }
+            }
+        }
+        if has_extras {
+            ex.prev_n = nrm;
+        }
+        (
+            PairOut {
+                f,
+                tq: -nrm.cross(ft),
+                la,
+                lb,
+            },
+            moment,
+            crack,
+        )
     }
 }

@@ -88,8 +88,9 @@ fn checkpoint_restore_is_bit_identical_and_threads_agree() {
     assert!(World::from_checkpoint(&bad).is_err());
 }
 
-/// The same with parallel bonds (weak enough that some break) and rolling resistance, which
-/// run through the engine's extra contact state and moment outputs.
+/// The same with parallel bonds (weak enough that some break) and rolling resistance (between
+/// spheres and on the floor wall), which run through the engine's extra contact state and
+/// moment outputs; also on three threads.
 #[test]
 fn bonded_rolling_run_is_identical_on_one_and_two_threads_and_after_restore() {
     let build = |threads| {
@@ -111,6 +112,16 @@ fn bonded_rolling_run_is_identical_on_one_and_two_threads_and_after_restore() {
             tensile_strength: 1e5,
             shear_strength: 1e5,
         };
+        w.set_wall_rolling(
+            4,
+            Some(sandpack_dem::rolling::RollingParams {
+                mu_r: 0.2,
+                stiffness_factor: 1.0,
+                damping_ratio: 0.1,
+                twisting: true,
+            }),
+        )
+        .unwrap();
         let n = w.install_bonds(params, 0.06e-3);
         assert!(n > 100, "{n} bonds");
         w
@@ -131,4 +142,8 @@ fn bonded_rolling_run_is_identical_on_one_and_two_threads_and_after_restore() {
     let mut c = build(2);
     c.run(1200, &mut []).unwrap();
     assert_eq!(fingerprint(&a), fingerprint(&c));
+    // Three blocks: pairs crossing more than one block boundary, cracks from several blocks.
+    let mut d = build(3);
+    d.run(1200, &mut []).unwrap();
+    assert_eq!(fingerprint(&a), fingerprint(&d));
 }
