@@ -405,10 +405,28 @@ fn permeability(
     s: &Snapshot,
     k0: Option<f64>,
 ) -> Result<(PermEntry, PermeabilityReport)> {
-    let opts = perm_options(exp);
-    let report = match k0 {
-        Some(k) => sandpack_pnm::analyze_with_reference(&s.pack, &Reference::Isotropic(k), &opts),
-        None => sandpack_pnm::analyze(&s.pack, &opts),
+    let mut opts = perm_options(exp);
+    let analyze = |opts: &PermOptions| match k0 {
+        Some(k) => sandpack_pnm::analyze_with_reference(&s.pack, &Reference::Isotropic(k), opts),
+        None => sandpack_pnm::analyze(&s.pack, opts),
+    };
+    let report = match analyze(&opts) {
+        // A specimen narrower than the thesis's keeps the largest control sphere that fits,
+        // shrunk by one grain so the shell stays inside the pack; said in the output.
+        Err(sandpack_pnm::PnmError::ControlVolumeTooLarge { max_radius_m, .. })
+            if exp
+                .permeability
+                .as_ref()
+                .is_none_or(|p| p.control_radius == PermOptions::default().radius_factor) =>
+        {
+            opts.radius = Some(max_radius_m - s.pack.r_max());
+            eprintln!(
+                "note: {label}: the default control sphere (12 r_max) does not fit this specimen; using radius {:.4e} m",
+                max_radius_m - s.pack.r_max()
+            );
+            analyze(&opts)
+        }
+        other => other,
     }
     .with_context(|| format!("permeability of snapshot {label}"))?;
     let d = dir.join("snapshots").join(label);
