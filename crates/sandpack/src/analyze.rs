@@ -81,10 +81,18 @@ fn parse_window(text: &str) -> std::result::Result<(f64, f64), String> {
     let (a, b) = text
         .split_once(':')
         .ok_or_else(|| format!("'{text}': expected LO:HI axial strains, e.g. 0.01:0.03"))?;
-    let lo: f64 = a.trim().parse().map_err(|_| format!("'{a}' is not a number"))?;
-    let hi: f64 = b.trim().parse().map_err(|_| format!("'{b}' is not a number"))?;
+    let lo: f64 = a
+        .trim()
+        .parse()
+        .map_err(|_| format!("'{a}' is not a number"))?;
+    let hi: f64 = b
+        .trim()
+        .parse()
+        .map_err(|_| format!("'{b}' is not a number"))?;
     if !(lo.is_finite() && hi.is_finite() && lo < hi) {
-        return Err(format!("strain window {lo}:{hi} must have LO < HI, both finite"));
+        return Err(format!(
+            "strain window {lo}:{hi} must have LO < HI, both finite"
+        ));
     }
     Ok((lo, hi))
 }
@@ -197,6 +205,10 @@ pub struct AnalyzeArgs {
     /// Half thickness of the slab of particles drawn in the displacement maps.
     #[arg(long, value_parser = parse_length, default_value = "1 rmax")]
     pub slab_half_thickness: Length,
+    /// Side of the square window over which the displacement maps average the slab's
+    /// particles.
+    #[arg(long, value_parser = parse_length, default_value = "4 rmax")]
+    pub window: Length,
     /// Neighbour cut-off of D²_min (centre distance in the reference snapshot).
     #[arg(long, value_parser = parse_length, default_value = "3 rmax")]
     pub d2min_cutoff: Length,
@@ -293,7 +305,8 @@ pub fn list_snapshots(folder: &Path) -> Result<Vec<SnapshotEntry>> {
 
 /// Read and check one snapshot file.
 pub fn read_snapshot(path: &Path) -> Result<Snapshot> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
     let s: Snapshot = serde_json::from_str(&text)
         .with_context(|| format!("{}: not a sandpack snapshot", path.display()))?;
     s.pack
@@ -329,6 +342,7 @@ pub struct OptionsEcho {
     pub sphere_radius: String,
     pub spacing: String,
     pub slab_half_thickness: String,
+    pub window: String,
     pub d2min_cutoff: String,
     pub porosity_colour_range_percent: (f64, f64),
     pub min_contacts: usize,
@@ -357,7 +371,7 @@ fn check_options(a: &AnalyzeArgs) -> Result<()> {
         bail!("--strain-bins must be at least 1");
     }
     if let Length::Metres(v) = a.cube_side
-        && !(v > 0.0)
+        && (v.is_nan() || v <= 0.0)
     {
         bail!("--cube-side {v} m must be > 0");
     }
@@ -478,6 +492,7 @@ pub fn run(args: &AnalyzeArgs) -> Result<()> {
             sphere_radius: args.sphere_radius.to_string(),
             spacing: args.spacing.to_string(),
             slab_half_thickness: args.slab_half_thickness.to_string(),
+            window: args.window.to_string(),
             d2min_cutoff: args.d2min_cutoff.to_string(),
             porosity_colour_range_percent: (args.porosity_min, args.porosity_max),
             min_contacts: args.min_contacts,

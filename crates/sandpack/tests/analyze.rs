@@ -287,7 +287,10 @@ fn lattice_porosity_affine_copy_sliding_and_crack_orientation() {
     let ev = c["fabric_eigenvalues"].as_array().unwrap();
     let top = ev[2].as_f64().unwrap();
     let expect = 1.0 / (1.0 + 0.05f64.powi(2));
-    assert!((top - expect).abs() < 1e-12, "major eigenvalue {top} vs {expect}");
+    assert!(
+        (top - expect).abs() < 1e-12,
+        "major eigenvalue {top} vs {expect}"
+    );
 
     // Every figure exists as SVG and PNG.
     for f in [
@@ -356,11 +359,18 @@ fn folder_without_snapshots_is_an_error_naming_it() {
 fn slice_outside_and_cube_too_small_are_errors_naming_option_and_file() {
     let dir = temp_dir("bad");
     write_snapshot(&dir, "consolidated", &lattice());
-    let out = sandpack(&["analyze", dir.to_str().unwrap(), "--slice-position", "50 mm"]);
+    let out = sandpack(&[
+        "analyze",
+        dir.to_str().unwrap(),
+        "--slice-position",
+        "50 mm",
+    ]);
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(
-        err.contains("--slice-position") && err.contains("outside") && err.contains("snapshot.json"),
+        err.contains("--slice-position")
+            && err.contains("outside")
+            && err.contains("snapshot.json"),
         "{err}"
     );
     let out = sandpack(&["analyze", dir.to_str().unwrap(), "--cube-side", "1 mm"]);
@@ -414,7 +424,8 @@ fn envelope_recovers_the_mohr_coulomb_line() {
     assert!(rel(mc["friction_angle_deg"].as_f64().unwrap(), phi.to_degrees()) < 1e-9);
     let c = a * (1.0 - sin) / (2.0 * phi.cos());
     assert!(rel(mc["cohesion"].as_f64().unwrap(), c) < 1e-9);
-    let b0 = s3.iter().map(|s| s * (a + b * s)).sum::<f64>() / s3.iter().map(|s| s * s).sum::<f64>();
+    let b0 =
+        s3.iter().map(|s| s * (a + b * s)).sum::<f64>() / s3.iter().map(|s| s * s).sum::<f64>();
     assert!(rel(e["through_origin"]["line"]["slope"].as_f64().unwrap(), b0) < 1e-9);
     for ext in ["svg", "png"] {
         assert!(out_dir.join(format!("envelope.{ext}")).is_file());
@@ -489,6 +500,9 @@ fn envelope_without_summary_names_the_folder() {
     let out = sandpack(&["envelope", root.to_str().unwrap()]);
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains(root.to_str().unwrap()) && err.contains("summary.json"), "{err}");
+    assert!(
+        err.contains(root.to_str().unwrap()) && err.contains("summary.json"),
+        "{err}"
+    );
     let _ = std::fs::remove_dir_all(&root);
 }

@@ -271,8 +271,12 @@ pub fn analyse_cracks(
             ]
         })
         .collect();
-    write_csv(&p, &["x_net", "y_net", "density_multiples_of_uniform"], &drows)
-        .map_err(terr(&p))?;
+    write_csv(
+        &p,
+        &["x_net", "y_net", "density_multiples_of_uniform"],
+        &drows,
+    )
+    .map_err(terr(&p))?;
     let p = dir.join("poles.csv");
     let prows: Vec<[f64; 2]> = pts.iter().map(|q| [q[0], q[1]]).collect();
     write_csv(&p, &["x_net", "y_net"], &prows).map_err(terr(&p))?;
@@ -291,12 +295,8 @@ pub fn analyse_cracks(
             density: Some(plot::DensityGrid {
                 nx: DENSITY_NODES,
                 ny: DENSITY_NODES,
-                values: dens
-                    .density
-                    .iter()
-                    .map(|d| d.unwrap_or(f64::NAN))
-                    .collect(),
-                levels: Vec::new(),
+                values: dens.density.iter().map(|d| d.unwrap_or(f64::NAN)).collect(),
+                levels: density_levels(&dens.density),
                 label: "pole density (× uniform)".into(),
             }),
         },
@@ -325,7 +325,10 @@ pub fn analyse_cracks(
         plot::disk_view(
             &stem,
             &DiskView {
-                title: format!("Crack disks seen from {from} ({which}, n = {})", disks.len()),
+                title: format!(
+                    "Crack disks seen from {from} ({which}, n = {})",
+                    disks.len()
+                ),
                 disks: disks.clone(),
                 class_names: vec!["tensile".into(), "shear".into()],
                 plane,
@@ -390,6 +393,21 @@ pub fn analyse_cracks(
     Ok(summary)
 }
 
+/// Contour levels in multiples of the uniform density: 1, 2, 4, … up to the maximum (the
+/// plotting default of evenly spaced levels gives unreadable labels such as 3.5604).
+fn density_levels(d: &[Option<f64>]) -> Vec<f64> {
+    let max = d.iter().flatten().copied().fold(0.0, f64::max);
+    let mut v: Vec<f64> = (0..12)
+        .map(|k| 2f64.powi(k))
+        .take_while(|&l| l < max)
+        .collect();
+    if v.is_empty() {
+        // Nearly uniform: contour the spread about 1 instead.
+        v = vec![0.5 * max, 0.75 * max];
+    }
+    v
+}
+
 /// Crack counts per axial-strain bin (all cracks), table and cumulative curves.
 fn counts_figure(args: &AnalyzeArgs, cracks: &[Crack], dir: &Path) -> Result<()> {
     let strains: Vec<f64> = cracks
@@ -400,7 +418,11 @@ fn counts_figure(args: &AnalyzeArgs, cracks: &[Crack], dir: &Path) -> Result<()>
     if strains.is_empty() {
         return Ok(());
     }
-    let lo = strains.iter().copied().fold(f64::INFINITY, f64::min).min(0.0);
+    let lo = strains
+        .iter()
+        .copied()
+        .fold(f64::INFINITY, f64::min)
+        .min(0.0);
     let mut hi = strains.iter().copied().fold(f64::NEG_INFINITY, f64::max);
     if hi <= lo {
         hi = lo + 1e-3;

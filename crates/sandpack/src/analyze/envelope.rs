@@ -62,7 +62,10 @@ pub struct TrueTriaxialFile {
 
 fn field(v: &serde_json::Value, name: &str, file: &Path) -> Result<f64> {
     let x = v.get(name).with_context(|| {
-        format!("{}: no '{name}' (is this a finished run's summary?)", file.display())
+        format!(
+            "{}: no '{name}' (is this a finished run's summary?)",
+            file.display()
+        )
     })?;
     let x = x
         .as_f64()
@@ -175,9 +178,12 @@ pub fn envelope(args: &EnvelopeArgs) -> Result<()> {
         let smax = tri.iter().map(|p| p.1.abs()).fold(0.0, f64::max);
         let (unit, k) = stress_unit(smax);
         let x1 = tri.iter().map(|p| p.0).fold(0.0, f64::max) * 1.1;
+        // The chart joins a series' points in order: sort them by σ₃.
+        let mut sorted = tri.clone();
+        sorted.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)));
         let mut series = vec![Series::new(
             "peak axial stress",
-            tri.iter().map(|p| (p.0 * k, p.1 * k)).collect(),
+            sorted.iter().map(|p| (p.0 * k, p.1 * k)).collect(),
         )];
         if let Some(f) = &file.through_origin {
             series.push(Series::new(

@@ -2,10 +2,10 @@
 //! displacement and D²_min (§13.2), sliding fraction (§13.1), on one section of the specimen.
 //!
 //! Window maps (porosity, sliding) are drawn cell by cell, one cell of side `spacing` around
-//! each window centre. The displacement maps bin the particles of a slab around the section
-//! by their affine position into cells of side `spacing` over the current boundary; a cell
-//! shows the mean of its particles (grey when it holds none), the arrows show each particle's
-//! in-plane non-affine displacement.
+//! each window centre. The displacement maps take the particles of a slab around the section
+//! at their affine positions and average them over a square window moved over cells of side
+//! `spacing` covering the current boundary (grey where a window holds none); the arrows show
+//! each particle's in-plane non-affine displacement.
 
 use std::path::Path;
 
@@ -215,7 +215,12 @@ pub fn analyse_snapshot(
         if !def.is_empty() {
             mean_d2 = Some(def.iter().sum::<f64>() / def.len() as f64);
         }
-        write_nonaffine_csv(&dir.join("nonaffine.csv"), &field, &d2.d2min, &d2.normalised)?;
+        write_nonaffine_csv(
+            &dir.join("nonaffine.csv"),
+            &field,
+            &d2.d2min,
+            &d2.normalised,
+        )?;
         let half = args.slab_half_thickness.resolve(r_max);
         displacement_maps(
             dir,
@@ -227,6 +232,7 @@ pub fn analyse_snapshot(
             position,
             half,
             spacing,
+            args.window.resolve(r_max),
         )
         .with_context(|| ctx("displacement maps"))?;
     }
@@ -274,7 +280,7 @@ pub fn analyse_snapshot(
         &[hu.as_str(), hv.as_str(), "sliding_fraction", "contacts"],
         &rows,
     )
-        .map_err(csv_err(&path))?;
+    .map_err(csv_err(&path))?;
     let stem = dir.join("sliding_map");
     let svals: Vec<f64> = smap
         .fraction
@@ -289,7 +295,13 @@ pub fn analyse_snapshot(
     colour_map(
         &stem,
         &ColourMap {
-            title: section_title("Sliding contacts", normal, position, label, snap.axial_strain),
+            title: section_title(
+                "Sliding contacts",
+                normal,
+                position,
+                label,
+                snap.axial_strain,
+            ),
             x_label: format!("{un} (mm)"),
             y_label: format!("{vn} (mm)"),
             x_range: extent(&smap.u, spacing),
@@ -312,13 +324,13 @@ pub fn analyse_snapshot(
             let upto = |m: CrackMode| {
                 c.iter()
                     .filter(|k| k.mode == m)
-                    .filter(|k| k.axial_strain.is_none_or(|e| e <= snap.axial_strain + 1e-12))
+                    .filter(|k| {
+                        k.axial_strain
+                            .is_none_or(|e| e <= snap.axial_strain + 1e-12)
+                    })
                     .count()
             };
-            (
-                Some(upto(CrackMode::Tensile)),
-                Some(upto(CrackMode::Shear)),
-            )
+            (Some(upto(CrackMode::Tensile)), Some(upto(CrackMode::Shear)))
         }
         None => (None, None),
     };
@@ -402,72 +414,63 @@ fn write_nonaffine_csv(
     .map_err(csv_err(path))
 }
 
-/// Per-particle values binned by in-plane position into square cells over the in-plane
-/// extent of the boundary: `a` is averaged over every particle of a cell, `b` over those
-/// where it is defined.
-struct Binned {
+/// Per-particle values averaged over a square window of side `window` moved over a grid of
+/// cells of side `cell` covering the in-plane extent of the boundary: `a` is averaged over
+/// every particle in the window, `b` over those where it is defined. A moving window, as for
+/// porosity, keeps the map continuous where a slab one particle thick leaves most cells of a
+/// fine grid empty.
+struct Windowed {
     nx: usize,
     ny: usize,
     lo: [f64; 2],
     cell: f64,
-    sum_a: Vec<f64>,
-    sum_b: Vec<f64>,
-    n_b: Vec<usize>,
+    mean_a: Vec<f64>,
+    mean_b: Vec<f64>,
     n: Vec<usize>,
 }
 
-impl Binned {
-    fn new(lo: [f64; 2], hi: [f64; 2], cell: f64) -> Binned {
+impl Windowed {
+    fn new(
+        lo: [f64; 2],
+        hi: [f64; 2],
+        cell: f64,
+        window: f64,
+        pts: &[(f64, f64, f64, Option<f64>)],
+    ) -> Windowed {
         let nx = (((hi[0] - lo[0]) / cell).ceil() as usize).max(1);
         let ny = (((hi[1] - lo[1]) / cell).ceil() as usize).max(1);
-        Binned {
+        let h = 0.5 * window;
+        let mut w = Windowed {
             nx,
             ny,
             lo,
             cell,
-            sum_a: vec![0.0; nx * ny],
-            sum_b: vec![0.0; nx * ny],
-            n_b: vec![0; nx * ny],
+            mean_a: vec![f64::NAN; nx * ny],
+            mean_b: vec![f64::NAN; nx * ny],
             n: vec![0; nx * ny],
-        }
-    }
-    fn add(&mut self, u: f64, v: f64, a: f64, b: Option<f64>) {
-        let i = ((u - self.lo[0]) / self.cell).floor();
-        let j = ((v - self.lo[1]) / self.cell).floor();
-        if !(i.is_finite() && j.is_finite()) {
-            return;
-        }
-        let i = (i.max(0.0) as usize).min(self.nx - 1);
-        let j = (j.max(0.0) as usize).min(self.ny - 1);
-        let k = j * self.nx + i;
-        self.sum_a[k] += a;
-        self.n[k] += 1;
-        if let Some(b) = b.filter(|b| b.is_finite()) {
-            self.sum_b[k] += b;
-            self.n_b[k] += 1;
-        }
-    }
-    fn mean_a(&self) -> Vec<f64> {
-        (0..self.n.len())
-            .map(|k| {
-                if self.n[k] > 0 {
-                    self.sum_a[k] / self.n[k] as f64
-                } else {
-                    f64::NAN
+        };
+        for k in 0..nx * ny {
+            let (cu, cv) = w.centre(k);
+            let (mut sa, mut sb, mut na, mut nb) = (0.0, 0.0, 0usize, 0usize);
+            for &(u, v, a, b) in pts {
+                if (u - cu).abs() <= h && (v - cv).abs() <= h {
+                    sa += a;
+                    na += 1;
+                    if let Some(b) = b.filter(|b| b.is_finite()) {
+                        sb += b;
+                        nb += 1;
+                    }
                 }
-            })
-            .collect()
-    }
-    fn mean_b(&self) -> Vec<f64> {
-        (0..self.n.len())
-            .map(|k| {
-                if self.n_b[k] > 0 {
-                    self.sum_b[k] / self.n_b[k] as f64
-                } else {
-                    f64::NAN
-                }
-            })
-            .collect()
+            }
+            w.n[k] = na;
+            if na > 0 {
+                w.mean_a[k] = sa / na as f64;
+            }
+            if nb > 0 {
+                w.mean_b[k] = sb / nb as f64;
+            }
+        }
+        w
     }
     fn centre(&self, k: usize) -> (f64, f64) {
         let (i, j) = (k % self.nx, k / self.nx);
@@ -478,8 +481,14 @@ impl Binned {
     }
     fn range(&self) -> ((f64, f64), (f64, f64)) {
         (
-            (self.lo[0] * MM, (self.lo[0] + self.nx as f64 * self.cell) * MM),
-            (self.lo[1] * MM, (self.lo[1] + self.ny as f64 * self.cell) * MM),
+            (
+                self.lo[0] * MM,
+                (self.lo[0] + self.nx as f64 * self.cell) * MM,
+            ),
+            (
+                self.lo[1] * MM,
+                (self.lo[1] + self.ny as f64 * self.cell) * MM,
+            ),
         )
     }
 }
@@ -495,19 +504,29 @@ fn displacement_maps(
     position: f64,
     half: f64,
     spacing: f64,
+    window: f64,
 ) -> Result<()> {
     let slice = field.slice(normal, position, half)?;
     let (ua, va) = normal.in_plane();
     let (iu, iv) = (ua.index(), va.index());
     let b = &snap.boundary;
-    let mut bins = Binned::new([b.lo[iu], b.lo[iv]], [b.hi[iu], b.hi[iv]], spacing);
-    for (k, &i) in slice.indices.iter().enumerate() {
-        bins.add(slice.u[k], slice.v[k], norm(field.nonaffine[i]), d2n[i]);
-    }
+    let pts: Vec<(f64, f64, f64, Option<f64>)> = slice
+        .indices
+        .iter()
+        .enumerate()
+        .map(|(k, &i)| (slice.u[k], slice.v[k], norm(field.nonaffine[i]), d2n[i]))
+        .collect();
+    let bins = Windowed::new(
+        [b.lo[iu], b.lo[iv]],
+        [b.hi[iu], b.hi[iv]],
+        spacing,
+        window,
+        &pts,
+    );
     let path = dir.join("nonaffine_map.csv");
     let (un, vn) = (axis_name(ua), axis_name(va));
     let (hu, hv) = (format!("{un}_m"), format!("{vn}_m"));
-    let (ma, mb) = (bins.mean_a(), bins.mean_b());
+    let (ma, mb) = (bins.mean_a.clone(), bins.mean_b.clone());
     let rows: Vec<[f64; 5]> = (0..ma.len())
         .map(|k| {
             let (u, v) = bins.centre(k);
@@ -521,13 +540,17 @@ fn displacement_maps(
             hv.as_str(),
             "mean_abs_nonaffine_m",
             "mean_d2min_normalised",
-            "particles",
+            "particles_in_window",
         ],
         &rows,
     )
     .map_err(csv_err(&path))?;
     let (xr, yr) = bins.range();
-    let slab = format!("slab ±{} mm", fmt_num(half * MM, 2));
+    let slab = format!(
+        "slab ±{} mm, window {} mm",
+        fmt_num(half * MM, 2),
+        fmt_num(window * MM, 2)
+    );
     let arrows: Vec<[f64; 4]> = (0..slice.indices.len())
         .map(|k| {
             [
