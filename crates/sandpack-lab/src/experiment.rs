@@ -20,6 +20,7 @@ use crate::procedure::{
     ShearParams, StressTarget,
 };
 use crate::servo::ServoParams;
+use crate::specimen::FloaterParams;
 use crate::units::{self, Dim};
 
 /// What can go wrong reading an experiment file.
@@ -196,6 +197,24 @@ pub struct SpecimenSection {
     /// Multiply every grain diameter (coarse-graining), default 1.
     #[serde(default)]
     pub size_scale: Option<f64>,
+    /// Floater removal after packing (Cprops.dat); absent = keep every grain.
+    #[serde(default)]
+    pub floaters: Option<FloaterSection>,
+}
+
+/// `floaters = { min_contacts = 4, gap = "20 %", count_walls = true }`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FloaterSection {
+    /// Grains with fewer contacts are removed; default 4 (the thesis).
+    #[serde(default)]
+    pub min_contacts: Option<u32>,
+    /// Largest surface gap counted as a contact, fraction of the smaller radius; default 20 %.
+    #[serde(default)]
+    pub gap: Option<Value>,
+    /// Count wall contacts; default true (the thesis).
+    #[serde(default)]
+    pub count_walls: Option<bool>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -446,6 +465,9 @@ pub struct Specimen {
     pub porosity: f64,
     pub seed: u64,
     pub bins: Vec<(f64, f64)>,
+    /// Floater removal; None = keep every grain.
+    #[serde(default)]
+    pub floaters: Option<FloaterParams>,
 }
 
 /// Contact elasticity, SI.
@@ -752,11 +774,44 @@ impl ExperimentFile {
             b.0 *= scale;
             b.1 /= total;
         }
+        let floaters = match &s.floaters {
+            None => None,
+            Some(f) => {
+                let d = FloaterParams::default();
+                let min_contacts = f.min_contacts.unwrap_or(d.min_contacts);
+                if min_contacts > 26 {
+                    return Err(invalid(
+                        "specimen.floaters.min_contacts",
+                        min_contacts,
+                        "out of range",
+                        "an integer in [0, 26]",
+                    ));
+                }
+                let gap = match &f.gap {
+                    None => d.gap,
+                    Some(v) => ranged(
+                        "specimen.floaters.gap",
+                        v,
+                        Dim::Ratio,
+                        0.0,
+                        true,
+                        1.0,
+                        "(fraction of the smaller radius, e.g. \"20 %\")",
+                    )?,
+                };
+                Some(FloaterParams {
+                    min_contacts,
+                    count_walls: f.count_walls.unwrap_or(d.count_walls),
+                    gap,
+                })
+            }
+        };
         Ok(Specimen {
             geometry,
             porosity,
             seed: s.seed,
             bins,
+            floaters,
         })
     }
 
@@ -1288,6 +1343,12 @@ impl ExperimentFile {
 impl Experiment {
     /// Engine parameters: contact law, local damping, time-step safety, density scaling;
     /// gravity along −z as in the thesis's Dtriaxial.dat.
+    /// Floater removal for [`crate::specimen::SpecimenParams::floaters`]; None = keep every
+    /// grain.
+    pub fn floater_params(&self) -> Option<FloaterParams> {
+        self.specimen.floaters
+    }
+
     pub fn sim_params(&self) -> SimParams {
         let law = match self.material.elastic {
             Elastic::Linear { .. } => ContactLaw::Linear,

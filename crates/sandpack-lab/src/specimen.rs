@@ -16,7 +16,9 @@
 //!    within 0.1 % of 1, since the floored counts nearly fill it; physics.md §14: "record
 //!    both").
 //! 4. Floaters: grains with fewer than a set number of contacts (4 in Cprops.dat, which counts
-//!    wall contacts too) are deleted.
+//!    wall contacts too) are deleted; a contact is a surface gap of at most a tolerance times
+//!    the smaller radius (default 20 %, [`FloaterParams`]), since a pack relaxed below jamming
+//!    keeps few overlapping pairs.
 //! 5. Materials (Cprops.dat): the contact law, grain and wall properties are set and the
 //!    assembly is cycled to equilibrium.
 //!
@@ -212,12 +214,57 @@ impl PackingParams {
 }
 
 /// Floater removal (Cprops.dat `removal`).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+///
+/// A grain counts as touching a neighbour when their surface gap is at most
+/// `gap · min(r_a, r_b)` (a wall: `gap · r`). With `gap = 0` ([`FloaterParams::strict`]) only
+/// overlapping pairs count, the literal reading of the thesis's rule; but a frictionless pack
+/// relaxed below jamming (porosity 0.40) keeps almost no overlapping pairs, and that rule then
+/// deletes most of the grains (79 % of the 2,000-grain test cuboid). The default gap of 20 %
+/// of the smaller radius (a shell of a tenth of its diameter) removes 5–7 % of that pack,
+/// nearly all from the 210 µm class, as the thesis removed a few grains and kept the
+/// skeleton. Tighter gaps are physically closer to contact but leave the rattlers the
+/// unjammed pack really has: 1 % removes 26 %, 5 % removes 17 %, about half of the smallest
+/// class caged in the pores of the larger grains (measured in tests/specimen.rs).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize)]
 pub struct FloaterParams {
     /// Grains with fewer contacts are removed (the thesis: 4).
     pub min_contacts: u32,
     /// Count wall contacts too (PFC's ball contact list, as the thesis did).
     pub count_walls: bool,
+    /// Largest surface gap that still counts as a contact, as a fraction of the smaller
+    /// radius; 0 = overlapping pairs only.
+    pub gap: f64,
+}
+
+impl FloaterParams {
+    /// Default gap tolerance, fraction of the smaller radius.
+    pub const DEFAULT_GAP: f64 = 0.2;
+
+    /// The strict rule: only overlapping pairs (and wall penetrations) count.
+    pub fn strict() -> FloaterParams {
+        FloaterParams {
+            gap: 0.0,
+            ..FloaterParams::default()
+        }
+    }
+
+    fn validate(&self) -> Result<(), SpecimenError> {
+        if !(self.gap.is_finite() && (0.0..=1.0).contains(&self.gap)) {
+            return Err(SpecimenError::OutOfRange {
+                field: "floaters.gap",
+                value: self.gap,
+                allowed: "in [0, 1] (fraction of the smaller radius)",
+            });
+        }
+        if self.min_contacts > 26 {
+            return Err(SpecimenError::OutOfRange {
+                field: "floaters.min_contacts",
+                value: self.min_contacts as f64,
+                allowed: "in [0, 26]",
+            });
+        }
+        Ok(())
+    }
 }
 
 impl Default for FloaterParams {
@@ -225,6 +272,7 @@ impl Default for FloaterParams {
         FloaterParams {
             min_contacts: 4,
             count_walls: true,
+            gap: FloaterParams::DEFAULT_GAP,
         }
     }
 }
@@ -369,6 +417,14 @@ pub struct Summary {
     /// the ratio largest / smallest (1 = isotropic).
     pub fabric_eigenvalues: [f64; 3],
     pub fabric_ratio: f64,
+    /// Gap tolerance of the near-contact measures below (the floater gap, or
+    /// [`FloaterParams::DEFAULT_GAP`] without floater removal), fraction of the smaller radius.
+    pub near_gap: f64,
+    /// Grain–grain pairs within the gap tolerance per grain, 2 N_near / N.
+    pub near_coordination_number: f64,
+    /// Fabric over the near contacts: eigenvalues (ascending) and largest / smallest.
+    pub near_fabric_eigenvalues: [f64; 3],
+    pub near_fabric_ratio: f64,
     /// The engine's unbalanced force ratio (mean |F| / mean contact force) at the end.
     pub unbalanced_force_ratio: f64,
     /// Time step of the growth stage, s, and its stiffness, N/m.
@@ -671,11 +727,18 @@ fn porosity_of(world: &World, volume: f64) -> f64 {
 /// Grain–grain overlapping pairs (i < j, storage indices) with their unit normals, found
 /// geometrically so that the statistics do not depend on engine bookkeeping.
 fn overlapping_pairs(world: &World, geometry: &Geometry) -> Vec<(usize, usize, f64, DVec3)> {
+    near_pairs(world, geometry, 0.0)
+}
+
+/// Pairs whose surface gap is at most `gap · min(r_a, r_b)` (overlapping pairs only for
+/// `gap = 0`): (i, j, δ, normal), δ = r_a + r_b − |x_a − x_b| (negative for a gap).
+fn near_pairs(world: &World, geometry: &Geometry, gap: f64) -> Vec<(usize, usize, f64, DVec3)> {
     let p = &world.particles;
     let r_max = p.radius.iter().copied().fold(0.0, f64::max);
     let (lo, hi) = bounds(geometry);
-    let pad = DVec3::splat(2.0 * r_max);
-    let mut grid = CellGrid::new(lo - pad, hi + pad, (2.0 * r_max).max(1e-12));
+    let reach = 2.0 * r_max * (1.0 + gap);
+    let pad = DVec3::splat(reach);
+    let mut grid = CellGrid::new(lo - pad, hi + pad, reach.max(1e-12));
     for (i, &x) in p.pos.iter().enumerate() {
         grid.insert(x, i as u32);
     }
@@ -687,7 +750,12 @@ fn overlapping_pairs(world: &World, geometry: &Geometry) -> Vec<(usize, usize, f
                 let d = p.pos[j] - p.pos[i];
                 let dist = d.length();
                 let delta = p.radius[i] + p.radius[j] - dist;
-                if delta > 0.0 && dist > 0.0 {
+                let near = if gap > 0.0 {
+                    delta >= -gap * p.radius[i].min(p.radius[j])
+                } else {
+                    delta > 0.0
+                };
+                if near && dist > 0.0 {
                     out.push((i, j, delta, d / dist));
                 }
             }
@@ -699,6 +767,12 @@ fn overlapping_pairs(world: &World, geometry: &Geometry) -> Vec<(usize, usize, f
 
 /// Penetration r − distance of each grain into each wall, when positive: (grain, depth).
 fn wall_overlaps(world: &World, geometry: &Geometry) -> Vec<(usize, f64)> {
+    near_walls(world, geometry, 0.0)
+}
+
+/// Grain–wall pairs with a gap of at most `gap · r` (penetrating only for `gap = 0`):
+/// (grain, r − distance).
+fn near_walls(world: &World, geometry: &Geometry, gap: f64) -> Vec<(usize, f64)> {
     let (lo, hi) = bounds(geometry);
     let mut out = Vec::new();
     for (i, (&x, &r)) in world
@@ -718,7 +792,12 @@ fn wall_overlaps(world: &World, geometry: &Geometry) -> Vec<(usize, f64)> {
             }
         }
         for g in gaps {
-            if r - g > 0.0 {
+            let near = if gap > 0.0 {
+                r - g >= -gap * r
+            } else {
+                r - g > 0.0
+            };
+            if near {
                 out.push((i, r - g));
             }
         }
@@ -753,7 +832,16 @@ pub fn overlap_stats(world: &World, geometry: &Geometry) -> OverlapStats {
 /// Fabric tensor ⟨n ⊗ n⟩ over overlapping grain pairs: eigenvalues (ascending) and the
 /// ratio largest / smallest.
 pub fn fabric(world: &World, geometry: &Geometry) -> ([f64; 3], f64) {
-    let pairs = overlapping_pairs(world, geometry);
+    let (vals, ratio, _) = near_fabric(world, geometry, 0.0);
+    (vals, ratio)
+}
+
+/// Fabric tensor ⟨n ⊗ n⟩ over near contacts (surface gap ≤ `gap · min(r_a, r_b)`):
+/// eigenvalues (ascending), the ratio largest / smallest, and the number of pairs. A pack
+/// relaxed below jamming keeps few overlapping pairs, whose fabric is sampling noise; its
+/// near contacts describe the skeleton.
+pub fn near_fabric(world: &World, geometry: &Geometry, gap: f64) -> ([f64; 3], f64, usize) {
+    let pairs = near_pairs(world, geometry, gap);
     let mut f = [[0.0; 3]; 3];
     for &(_, _, _, n) in &pairs {
         let n = n.to_array();
@@ -775,18 +863,19 @@ pub fn fabric(world: &World, geometry: &Geometry) -> ([f64; 3], f64) {
     } else {
         f64::INFINITY
     };
-    (vals, ratio)
+    (vals, ratio, pairs.len())
 }
 
-/// Contacts per grain (storage order): overlapping grain pairs, plus wall contacts if asked.
-fn contact_counts(world: &World, geometry: &Geometry, walls: bool) -> Vec<u32> {
+/// Contacts per grain (storage order): grain pairs with a surface gap of at most
+/// `gap · min(r_a, r_b)`, plus walls within `gap · r` if asked. `gap = 0`: overlaps only.
+pub fn contact_counts(world: &World, geometry: &Geometry, gap: f64, walls: bool) -> Vec<u32> {
     let mut c = vec![0u32; world.particles.len()];
-    for (i, j, _, _) in overlapping_pairs(world, geometry) {
+    for (i, j, _, _) in near_pairs(world, geometry, gap) {
         c[i] += 1;
         c[j] += 1;
     }
     if walls {
-        for (i, _) in wall_overlaps(world, geometry) {
+        for (i, _) in near_walls(world, geometry, gap) {
             c[i] += 1;
         }
     }
@@ -872,6 +961,9 @@ pub fn make_specimen(
 ) -> Result<Specimen, SpecimenError> {
     let p = &params.packing;
     p.validate()?;
+    if let Some(fl) = &params.floaters {
+        fl.validate()?;
+    }
     let t0 = Instant::now();
     let counts = gsd.counts(p.porosity, p.geometry, p.rounding)?;
     let volume = p.geometry.volume();
@@ -1030,7 +1122,7 @@ pub fn make_specimen(
     let mut removed = vec![0u64; n_classes as usize];
     if let Some(fl) = params.floaters {
         let ts = Instant::now();
-        let c = contact_counts(&world, &p.geometry, fl.count_walls);
+        let c = contact_counts(&world, &p.geometry, fl.gap, fl.count_walls);
         let ids: Vec<u64> = c
             .iter()
             .enumerate()
@@ -1122,6 +1214,11 @@ pub fn make_specimen(
         .collect();
     let overlap = overlap_stats(&world, &p.geometry);
     let (fabric_eigenvalues, fabric_ratio) = fabric(&world, &p.geometry);
+    let near_gap = params
+        .floaters
+        .map_or(FloaterParams::DEFAULT_GAP, |f| f.gap);
+    let (near_fabric_eigenvalues, near_fabric_ratio, near_pairs_n) =
+        near_fabric(&world, &p.geometry, near_gap);
     let n = world.particles.len().max(1) as f64;
     let summary = Summary {
         seed: p.seed,
@@ -1136,6 +1233,10 @@ pub fn make_specimen(
         overlap,
         fabric_eigenvalues,
         fabric_ratio,
+        near_gap,
+        near_coordination_number: 2.0 * near_pairs_n as f64 / n,
+        near_fabric_eigenvalues,
+        near_fabric_ratio,
         unbalanced_force_ratio: world.unbalanced_force_ratio(),
         growth_dt,
         growth_stiffness: p.stiffness,

@@ -189,3 +189,28 @@ fn errors_are_typed() {
         Err(ExperimentError::Invalid { key, .. }) if key == "specimen.porosity"
     ));
 }
+
+#[test]
+fn floaters_are_read_range_checked_and_round_trip() {
+    // `[specimen] floaters = { ... }`: absent = no removal; a gap of "2 %" is 0.02 of the
+    // smaller radius; defaults fill the rest (4 contacts, walls counted); a gap above 100 %
+    // is refused with the key named; the resolved value survives the TOML round trip.
+    let e = Experiment::from_toml(MINIMAL).unwrap();
+    assert_eq!(e.floater_params(), None);
+    let with = MINIMAL.replace(
+        "distribution = \"medium-ottawa\"",
+        "distribution = \"medium-ottawa\"\nfloaters = { gap = \"2 %\" }",
+    );
+    let e = Experiment::from_toml(&with).unwrap();
+    let f = e.floater_params().unwrap();
+    assert_eq!((f.min_contacts, f.count_walls), (4, true));
+    assert!((f.gap - 0.02).abs() < 1e-15);
+    let back: Experiment = toml::from_str(&toml::to_string(&e).unwrap()).unwrap();
+    assert_eq!(back.floater_params(), Some(f));
+    let bad = with.replace("\"2 %\"", "\"150 %\"");
+    let msg = err(&bad);
+    assert!(msg.contains("specimen.floaters.gap"), "{msg}");
+    let bad = with.replace("gap = \"2 %\"", "min_contacts = 40");
+    let msg = err(&bad);
+    assert!(msg.contains("specimen.floaters.min_contacts"), "{msg}");
+}

@@ -16,6 +16,12 @@
 //! - fabric of a cuboid pack: λ_max/λ_min of ⟨n ⊗ n⟩ < 1.2 (a random isotropic pack gives
 //!   1/3 each; with ~2,000 contacts sampling noise is a few per cent, so 1.2 fails only for
 //!   a systematic anisotropy such as layering or growth along one axis).
+//! - floaters: the thesis's packs kept their skeleton after removing grains with fewer than
+//!   4 contacts (Cprops.dat); at porosity 0.40, below jamming for frictionless spheres, the
+//!   relaxed pack keeps few overlapping pairs, so counting overlaps only must remove most
+//!   grains (> 50 %, the failure this guards against), while the default gap tolerance
+//!   (20 % of the smaller radius) must remove under 10 % ("a few per class"; measured 5–7 %),
+//!   and the fabric over those near contacts must be isotropic within the 1.2 bound above.
 
 use sandpack_lab::gsd::{Geometry, Gsd, GsdError};
 use sandpack_lab::specimen::*;
@@ -129,12 +135,59 @@ fn cylinder_pack_reaches_target_and_repeats_bit_for_bit() {
 }
 
 #[test]
+fn floater_gap_tolerance_keeps_the_skeleton() {
+    let g = cuboid();
+    let s = run(g, 5);
+    let n = s.world.particles.len() as f64;
+    let removed = |f: FloaterParams| {
+        contact_counts(&s.world, &g, f.gap, f.count_walls)
+            .iter()
+            .filter(|&&c| c < f.min_contacts)
+            .count() as f64
+            / n
+    };
+    let strict = removed(FloaterParams::strict());
+    let default = removed(FloaterParams::default());
+    let (_, ratio, pairs) = near_fabric(&s.world, &g, FloaterParams::DEFAULT_GAP);
+    eprintln!(
+        "removed: strict {strict:.3}, gap {} {default:.3}; coordination overlap {:.2}, near {:.2}; near fabric ratio {ratio:.3}",
+        FloaterParams::DEFAULT_GAP,
+        s.summary.coordination_number,
+        2.0 * pairs as f64 / n
+    );
+    for gap in [0.002, 0.005, 0.02, 0.05, 0.1, 0.2] {
+        let f = FloaterParams {
+            gap,
+            ..FloaterParams::default()
+        };
+        let (_, r, k) = near_fabric(&s.world, &g, gap);
+        let c = contact_counts(&s.world, &g, gap, true);
+        let mut by_class = [0u32; 4];
+        for (i, &n) in c.iter().enumerate() {
+            if n < 4 {
+                by_class[s.pack.classes.as_ref().unwrap()[i] as usize] += 1;
+            }
+        }
+        eprintln!("gap {gap}: removed per class {by_class:?}");
+        eprintln!(
+            "gap {gap}: removed {:.3}, near coordination {:.2}, fabric ratio {r:.3}",
+            removed(f),
+            2.0 * k as f64 / n
+        );
+    }
+    assert!(strict > 0.5, "strict rule removed only {strict}");
+    assert!(default < 0.10, "default gap removed {default}");
+    assert!(ratio < 1.2, "near-contact fabric ratio {ratio}");
+    assert_eq!(s.summary.near_gap, FloaterParams::DEFAULT_GAP);
+    assert_eq!(s.summary.near_coordination_number, 2.0 * pairs as f64 / n);
+}
+
+#[test]
 fn floaters_and_materials() {
     // Floaters: every grain with fewer than 4 contacts (grain and wall) is deleted, counted
     // per class; counts must balance (placed = removed + remaining) and the porosity is
     // recomputed from the remaining grains. Materials: friction 0.75 and the walls' 0.25 are in
-    // place afterwards, and the pack is cycled until the walls feel < 1 Pa. (A frictionless
-    // pack relaxed below jamming has few load-bearing contacts, so most grains go.)
+    // place afterwards, and the pack is cycled until the walls feel < 1 Pa.
     let g = cuboid();
     let params = SpecimenParams {
         packing: PackingParams::new(g, 0.40, 3),
