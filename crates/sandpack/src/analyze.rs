@@ -212,9 +212,10 @@ pub struct AnalyzeArgs {
     /// Neighbour cut-off of D²_min (centre distance in the reference snapshot).
     #[arg(long, value_parser = parse_length, default_value = "3 rmax")]
     pub d2min_cutoff: Length,
-    /// Colour range of the porosity maps, percent.
+    /// Lower end of the porosity colour range, percent.
     #[arg(long, default_value_t = 0.0)]
     pub porosity_min: f64,
+    /// Upper end of the porosity colour range, percent.
     #[arg(long, default_value_t = 50.0)]
     pub porosity_max: f64,
     /// Fewest contacts in a sliding sphere for a value.
