@@ -109,14 +109,30 @@ pub struct EnergyLedger {
     /// separately; bond springs are not in `elastic`).
     #[serde(default)]
     pub reserved: f64,
+    /// Kinetic energy removed by controllers that set velocities or spins directly (spin
+    /// curbing, zeroed or fixed spins): Σ ½m(|v|² − |v'|²) + ½I(|ω|² − |ω'|²) over the
+    /// changes they make, J.
+    #[serde(default)]
+    pub controller_kinetic: f64,
+    /// Work done by the forces and torques controllers add (membrane, servo loads), J:
+    /// ΔF·v(t−½Δt)·Δt per step, which for a constant force matches the leap-frog kinetic
+    /// product ½m v(t−½Δt)·v(t+½Δt) exactly (first order in Δt for a varying one).
+    #[serde(default)]
+    pub external_work: f64,
 }
 
 impl EnergyLedger {
     /// kinetic + elastic + losses − work input: constant for an isolated system.
     pub fn total(&self) -> f64 {
-        self.kinetic + self.elastic + self.friction + self.local_damping + self.viscous_damping
+        self.kinetic
+            + self.elastic
+            + self.friction
+            + self.local_damping
+            + self.viscous_damping
+            + self.controller_kinetic
             - self.gravity_work
             - self.wall_work
+            - self.external_work
     }
 }
 
@@ -197,6 +213,12 @@ pub(crate) struct Scratch {
     /// Rolling parameters per wall index.
     pub wrtable: Vec<Option<RollingParams>>,
     pub iacc: Vec<IntAcc>,
+    /// Velocities, spins, forces and torques before the controllers ran (forces and torques
+    /// become the controllers' additions), only when there are controllers.
+    pub ctl_v: Vec<DVec3>,
+    pub ctl_w: Vec<DVec3>,
+    pub ctl_f: Vec<DVec3>,
+    pub ctl_t: Vec<DVec3>,
     pub wacc: Vec<ChunkAcc>,
     pub times: StageTimes,
 }
@@ -226,6 +248,7 @@ pub(crate) struct IntAcc {
     kinetic: f64,
     damping: f64,
     gravity: f64,
+    external: f64,
     disp2: f64,
     bad: Option<(usize, &'static str)>,
 }
@@ -807,13 +830,43 @@ impl World {
             None => run(self),
         };
         let t2 = std::time::Instant::now();
+        let watch = !controllers.is_empty();
+        let n_before = self.particles.len();
+        if watch {
+            let (p, sc) = (&self.particles, &mut self.scratch);
+            for (dst, src) in [
+                (&mut sc.ctl_v, &p.vel),
+                (&mut sc.ctl_w, &p.spin),
+                (&mut sc.ctl_f, &p.force),
+                (&mut sc.ctl_t, &p.torque),
+            ] {
+                dst.clear();
+                dst.extend_from_slice(src);
+            }
+        }
         for c in controllers.iter_mut() {
             c.after_forces(self);
         }
+        // A controller that removed or added particles leaves nothing to compare with.
+        let external = watch && self.particles.len() == n_before;
+        if external {
+            let (p, sc) = (&self.particles, &mut self.scratch);
+            let mut removed = 0.0;
+            for i in 0..p.len() {
+                let (v0, v1) = (sc.ctl_v[i], p.vel[i]);
+                let (w0, w1) = (sc.ctl_w[i], p.spin[i]);
+                removed += 0.5
+                    * (p.mass[i] * (v0.length_squared() - v1.length_squared())
+                        + p.inertia[i] * (w0.length_squared() - w1.length_squared()));
+                sc.ctl_f[i] = p.force[i] - sc.ctl_f[i];
+                sc.ctl_t[i] = p.torque[i] - sc.ctl_t[i];
+            }
+            self.core.ledger.controller_kinetic += removed;
+        }
         let t3 = std::time::Instant::now();
         let res = match &pool {
-            Some(p) => p.install(|| self.integrate()),
-            None => self.integrate(),
+            Some(p) => p.install(|| self.integrate(external)),
+            None => self.integrate(external),
         };
         let t4 = std::time::Instant::now();
         let st = &mut self.scratch.times;
@@ -1104,8 +1157,7 @@ impl World {
                                 buf.mouts[k] = m;
                             }
                         }
-                        for k in 0..chunk.len() {
-                            let s = &chunk[k];
+                        for (k, s) in chunk.iter().enumerate() {
                             let (i, j) = (s.a as usize, s.b as usize);
                             if i.max(j) >= p1 {
                                 continue;
@@ -1262,8 +1314,15 @@ impl World {
         t_gather
     }
 
-    fn integrate(&mut self) -> Result<(), DemError> {
+    /// `external`: scratch.ctl_f/ctl_t hold the controllers' added forces and torques.
+    fn integrate(&mut self, external: bool) -> Result<(), DemError> {
         let dt = self.dt;
+        let mut iacc = std::mem::take(&mut self.scratch.iacc);
+        let (ext_f, ext_t): (&[DVec3], &[DVec3]) = if external {
+            (&self.scratch.ctl_f, &self.scratch.ctl_t)
+        } else {
+            (&[], &[])
+        };
         let alpha = self.params.local_damping;
         let g = self.params.gravity;
         let inv_scale = 1.0 / self.params.density_scaling;
@@ -1306,6 +1365,9 @@ impl World {
                         a.damping -= (fd.dot(v0 + v1) + td.dot(w0 + w1)) * 0.5 * dt;
                     }
                     a.kinetic += 0.5 * (m * v0.dot(v1) + inertia[i] * w0.dot(w1));
+                    if external {
+                        a.external += (ext_f[i].dot(v0) + ext_t[i].dot(w0)) * dt;
+                    }
                     let x = pos[k] + v1 * dt;
                     a.gravity += m * inv_scale * g.dot(v1) * dt;
                     if !(x.is_finite() && w1.is_finite()) && a.bad.is_none() {
@@ -1318,10 +1380,12 @@ impl World {
                 }
                 a
             })
-            .collect_into_vec(&mut self.scratch.iacc);
+            .collect_into_vec(&mut iacc);
+        self.scratch.iacc = iacc;
         let mut kin = 0.0;
         let mut d2: f64 = 0.0;
         for a in &self.scratch.iacc {
+            self.core.ledger.external_work += a.external;
             kin += a.kinetic;
             self.core.ledger.local_damping += a.damping;
             self.core.pending_gravity += a.gravity;
@@ -1715,8 +1779,7 @@ impl Plan {
         let mut xin = vec![Vec::new(); nb];
         let mut xout = vec![Vec::new(); nb];
         for blo in 0..nb {
-            for k in sb[blo]..sb[blo + 1] {
-                let s = &slots[k];
+            for (k, s) in slots.iter().enumerate().take(sb[blo + 1]).skip(sb[blo]) {
                 let hi = s.a.max(s.b) as usize;
                 if hi >= pb[blo + 1] {
                     let bhi = block_of(hi);
