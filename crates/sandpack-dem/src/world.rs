@@ -2,11 +2,12 @@
 //!
 //! One step (physics.md §4, PFC central difference): (1) rebuild the Verlet neighbour list
 //! if any particle moved more than half the skin since the last build; (2) contact forces
-//! for every neighbour pair and every wall candidate, computed in parallel into per-contact
-//! slots; (3) gather per particle in a fixed order (CSR of slots per particle) and add
-//! gravity; (4) controllers; (5) local damping (§3.1), velocity and position update;
-//! (6) move the walls. Reductions run over fixed-size chunks in a fixed order, so results
-//! are bit-identical whatever the thread count.
+//! for every wall candidate and every neighbour pair, summed into the particles by blocks
+//! of particles, one per thread, each particle's sum in a fixed order (gravity, pairs by
+//! ascending partner index, walls; see `compute_forces`); (3) controllers (their kinetic
+//! energy changes and force work go into the ledger); (4) local damping (§3.1), velocity
+//! and position update; (5) move the walls. Reductions run over fixed-size chunks in a
+//! fixed order, so results are bit-identical whatever the thread count.
 
 use crate::bond::{self, BondKinematics, BondOutcome, BondParams, BondState};
 use crate::error::DemError;
@@ -32,7 +33,6 @@ pub trait Controller {
 pub(crate) const ACTIVE: u8 = 1;
 pub(crate) const SLIDING: u8 = 2;
 const CHUNK: usize = 1024;
-const WALL_BIT: u32 = 1 << 31;
 
 /// History of one neighbour pair (A = the smaller id).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
@@ -159,7 +159,9 @@ pub(crate) struct Core {
     pub wslots: Vec<WallSlot>,
     /// (wall, particle id) of each wall slot.
     pub wall_ids: Vec<(u32, u64)>,
+    /// Prefix sums of the slot count per particle (pair sides, then wall slots).
     pub csr_start: Vec<u32>,
+    /// Unused since the force sums run by particle blocks; empty, kept for the layout.
     pub csr: Vec<u32>,
     pub pos_at_build: Vec<DVec3>,
     pub radius_at_build: Vec<f64>,
@@ -1578,7 +1580,8 @@ impl World {
         core.wslots = wnew.iter().map(|e| e.1).collect();
         core.wall_ids = wnew.iter().map(|e| e.0).collect();
 
-        // CSR of slots per particle: pairs (side in bit 0), then walls.
+        // Slot counts per particle, as prefix sums (the force sums no longer go through a
+        // per-particle slot list; `csr` stays empty and is kept for the checkpoint layout).
         let mut count = vec![0u32; n + 1];
         for s in &core.slots {
             count[s.a as usize + 1] += 1;
@@ -1590,21 +1593,8 @@ impl World {
         for i in 0..n {
             count[i + 1] += count[i];
         }
-        let mut fill = count.clone();
-        let mut csr = vec![0u32; count[n] as usize];
-        for (k, s) in core.slots.iter().enumerate() {
-            let k = k as u32;
-            csr[fill[s.a as usize] as usize] = k << 1;
-            fill[s.a as usize] += 1;
-            csr[fill[s.b as usize] as usize] = (k << 1) | 1;
-            fill[s.b as usize] += 1;
-        }
-        for (k, s) in core.wslots.iter().enumerate() {
-            csr[fill[s.p as usize] as usize] = WALL_BIT | k as u32;
-            fill[s.p as usize] += 1;
-        }
         core.csr_start = count;
-        core.csr = csr;
+        core.csr = Vec::new();
         core.pos_at_build = self.particles.pos.clone();
         core.radius_at_build = self.particles.radius.clone();
         core.wall_at_build = self.walls.iter().map(|w| w.placement()).collect();
