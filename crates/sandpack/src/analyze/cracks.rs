@@ -24,6 +24,9 @@ use super::{AnalyzeArgs, MM};
 /// Nodes per side of the stereonet density grid.
 const DENSITY_NODES: usize = 61;
 
+/// Most poles drawn on the stereonet.
+const MAX_POLES_DRAWN: usize = 3000;
+
 /// Crack numbers for `analysis/summary.json`.
 #[derive(Debug, Serialize)]
 pub struct CrackSummary {
@@ -281,11 +284,19 @@ pub fn analyse_cracks(
     let prows: Vec<[f64; 2]> = pts.iter().map(|q| [q[0], q[1]]).collect();
     write_csv(&p, &["x_net", "y_net"], &prows).map_err(terr(&p))?;
     let stem = dir.join("stereonet");
+    // Beyond a few thousand dots the poles hide the contours: draw every k-th (the table and
+    // the density keep them all).
+    let every = pts.len().div_ceil(MAX_POLES_DRAWN).max(1);
+    let shown = if every > 1 {
+        format!(", every {every}th pole of {} drawn", pts.len())
+    } else {
+        String::new()
+    };
     plot::stereonet(
         &stem,
         &Stereonet {
-            title: format!("Crack poles ({which})"),
-            points: pts.iter().map(|q| (q[0], q[1])).collect(),
+            title: format!("Crack poles ({which}{shown})"),
+            points: pts.iter().step_by(every).map(|q| (q[0], q[1])).collect(),
             point_label: "crack poles".into(),
             projection: match proj {
                 Projection::EqualAngle => plot::Projection::EqualAngle,
