@@ -21,7 +21,7 @@ use crate::procedure::{
 };
 use crate::servo::ServoParams;
 use crate::specimen::FloaterParams;
-use crate::units::{self, Dim};
+use sandpack_io::units::{Dimension as Dim, parse_quantity};
 
 /// What can go wrong reading an experiment file.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -70,20 +70,33 @@ impl std::fmt::Display for Value {
     }
 }
 
-/// The one place where a written value becomes SI.
+/// Unit symbols a dimension accepts, for error messages.
+fn allowed_units(dim: Dim) -> String {
+    let units: Vec<&str> = dim.units().iter().map(|u| u.0).collect();
+    match dim {
+        Dim::Dimensionless => format!("a bare number, or {}", units.join(", ")),
+        _ => units.join(", "),
+    }
+}
+
+/// The one place where a written value becomes SI (through the project's unit parser,
+/// `sandpack_io::units`, exact NIST SP 811 factors).
 pub fn quantity(key: &str, v: &Value, dim: Dim) -> Result<f64, ExperimentError> {
     match v {
-        Value::Number(x) if dim == Dim::Ratio => Ok(*x),
+        Value::Number(x) if dim == Dim::Dimensionless => Ok(*x),
         Value::Number(x) => Err(invalid(
             key,
             x,
             "needs a unit",
             format!(
-                "a string such as \"{x} <unit>\" with unit {}",
-                dim.allowed()
+                "a string such as \"{x} {}\" with unit {}",
+                dim.si_unit(),
+                allowed_units(dim)
             ),
         )),
-        Value::Text(s) => units::parse(s, dim).map_err(|e| invalid(key, v, &e, dim.allowed())),
+        Value::Text(s) => {
+            parse_quantity(s, dim).map_err(|e| invalid(key, v, &e.to_string(), allowed_units(dim)))
+        }
     }
 }
 
@@ -565,7 +578,7 @@ impl ExperimentFile {
                 kn: ranged(
                     "bonds.pb_kn",
                     &b.pb_kn,
-                    Dim::StiffnessPerArea,
+                    Dim::AreaStiffness,
                     0.0,
                     false,
                     1e20,
@@ -574,7 +587,7 @@ impl ExperimentFile {
                 ks: ranged(
                     "bonds.pb_ks",
                     &b.pb_ks,
-                    Dim::StiffnessPerArea,
+                    Dim::AreaStiffness,
                     0.0,
                     true,
                     1e20,
@@ -792,7 +805,7 @@ impl ExperimentFile {
                     Some(v) => ranged(
                         "specimen.floaters.gap",
                         v,
-                        Dim::Ratio,
+                        Dim::Dimensionless,
                         0.0,
                         true,
                         1.0,
@@ -1085,7 +1098,7 @@ impl ExperimentFile {
             Some(v) => ranged(
                 "consolidation.tolerance",
                 v,
-                Dim::Ratio,
+                Dim::Dimensionless,
                 0.0,
                 false,
                 0.5,
@@ -1164,7 +1177,7 @@ impl ExperimentFile {
     fn resolve_shear(&self, geometry: Geometry) -> Result<ShearParams, ExperimentError> {
         let s = &self.shear;
         let loading = match &s.rate {
-            Value::Text(t) if units::parse(t, Dim::Velocity).is_ok() => {
+            Value::Text(t) if parse_quantity(t, Dim::Velocity).is_ok() => {
                 Loading::PlatenSpeed(ranged(
                     "shear.rate",
                     &s.rate,
@@ -1175,7 +1188,7 @@ impl ExperimentFile {
                     "m/s",
                 )?)
             }
-            Value::Text(t) if units::parse(t, Dim::StrainRate).is_ok() => {
+            Value::Text(t) if parse_quantity(t, Dim::StrainRate).is_ok() => {
                 Loading::StrainRate(ranged(
                     "shear.rate",
                     &s.rate,
@@ -1193,8 +1206,8 @@ impl ExperimentFile {
                     "not a speed or a strain rate",
                     format!(
                         "a platen speed ({}) or a strain rate ({})",
-                        Dim::Velocity.allowed(),
-                        Dim::StrainRate.allowed()
+                        allowed_units(Dim::Velocity),
+                        allowed_units(Dim::StrainRate)
                     ),
                 ));
             }
@@ -1203,7 +1216,7 @@ impl ExperimentFile {
         let axial_strain = ranged(
             "shear.axial_strain",
             &s.axial_strain,
-            Dim::Ratio,
+            Dim::Dimensionless,
             0.0,
             false,
             0.5,
@@ -1238,7 +1251,7 @@ impl ExperimentFile {
                     let x = ranged(
                         &format!("output.snapshot_strains[{k}]"),
                         s,
-                        Dim::Ratio,
+                        Dim::Dimensionless,
                         0.0,
                         false,
                         target,

@@ -10,6 +10,5 @@ pub mod membrane;
 pub mod procedure;
 pub mod servo;
 pub mod specimen;
-mod units;
 
-pub use units::Dim;
+pub use sandpack_io::units::Dimension;

@@ -214,3 +214,20 @@ fn floaters_are_read_range_checked_and_round_trip() {
     let msg = err(&bad);
     assert!(msg.contains("specimen.floaters.min_contacts"), "{msg}");
 }
+
+#[test]
+fn quantities_go_through_the_project_unit_parser() {
+    // One parser for the project (sandpack_io::units): a value reads exactly as that parser
+    // reads it, and its units are the ones offered: "0.5 atm" is 50,662.5 Pa (1 atm =
+    // 101,325 Pa by definition); "50 psi" is bit-identical to the shared parser's value.
+    use sandpack_io::units::{Dimension, parse_quantity};
+    let e = Experiment::from_toml(&MINIMAL.replace("\"50 psi\"", "\"0.5 atm\"")).unwrap();
+    assert_eq!(e.procedure.consolidation.target.xx, 0.5 * 101_325.0);
+    let e = Experiment::from_toml(MINIMAL).unwrap();
+    assert_eq!(
+        e.procedure.consolidation.target.xx,
+        parse_quantity("50 psi", Dimension::Pressure).unwrap()
+    );
+    let m = err(&MINIMAL.replace("\"50 psi\"", "\"50 psu\""));
+    assert!(m.contains("atm"), "{m}");
+}
