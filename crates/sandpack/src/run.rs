@@ -688,7 +688,12 @@ fn summarize(exp: &Experiment, world: &World, state: &RunState) -> RunSummary {
     };
     RunSummary {
         name: exp.name.clone(),
-        procedure: format!("{:?}", exp.procedure.kind),
+        procedure: match exp.procedure.kind {
+            ProcedureKind::Oedometer => "oedometer",
+            ProcedureKind::Triaxial => "triaxial",
+            ProcedureKind::TrueTriaxial => "true-triaxial",
+        }
+        .to_string(),
         particles: world.particles.len(),
         sigma_xx_pa: t.xx,
         sigma_yy_pa: t.yy,
