@@ -59,6 +59,9 @@ enum BenchWhat {
         /// Steps to run.
         #[arg(long, default_value_t = 1000)]
         steps: u64,
+        /// Variants of the problem to time (comma-separated).
+        #[arg(long, value_delimiter = ',', default_value = "plain")]
+        variant: Vec<bench::Variant>,
     },
 }
 
@@ -82,7 +85,11 @@ fn run(cli: Cli) -> Result<()> {
         Command::Analyze(args) => analyze::run(&args),
         Command::Envelope(args) => analyze::envelope(&args),
         Command::Bench { what } => match what {
-            BenchWhat::Dem { pack, steps } => bench::dem(&pack, steps, cli.threads),
+            BenchWhat::Dem {
+                pack,
+                steps,
+                variant,
+            } => bench::dem(&pack, steps, cli.threads, &variant),
         },
     }
 }

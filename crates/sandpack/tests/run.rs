@@ -4,8 +4,9 @@
 //! cylinder, consolidated to 50 psi and sheared to 1 % axial strain with snapshots at 0.5 % and
 //! 1 %. Checks, none of which depends on numbers the code produced earlier:
 //! - the results folder holds every file the README promises;
-//! - consolidation reaches the confining pressure (σzz of the first shear row within 10 % of
-//!   345 kPa: the servo tolerance is 5 %, and the platens start moving at that row);
+//! - consolidation reaches the confining pressure (σzz of the last consolidation row within
+//!   10 % of 345 kPa: the servo tolerance is 5 %, and the row may precede convergence by up to
+//!   one history interval);
 //! - a run stopped part-way and resumed from its checkpoint writes the same history, byte for
 //!   byte, as the uninterrupted run (the engine and the procedure are deterministic and the
 //!   checkpoint holds their whole state);
@@ -116,12 +117,13 @@ fn run_and_resume_give_the_same_history() {
     }
     let hist = std::fs::read_to_string(full.join("history.csv")).unwrap();
     let szz = column(&hist, "sigma_zz_platens");
-    let first_shear = szz.iter().find(|(s, _)| s == "shear").expect("a shear row");
+    let k = szz.iter().position(|(s, _)| s == "shear").expect("a shear row");
+    assert!(k > 0, "consolidation rows come first");
+    let consolidated = szz[k - 1].1;
     let target = 50.0 * 6894.757293168361;
     assert!(
-        (first_shear.1 - target).abs() < 0.10 * target,
-        "σzz at the start of shear {} vs {target}",
-        first_shear.1
+        (consolidated - target).abs() < 0.10 * target,
+        "σzz at the end of consolidation {consolidated} vs {target}"
     );
 
     // Stop after 2,000 steps (mid-consolidation or early shear), resume, stop again, resume.
