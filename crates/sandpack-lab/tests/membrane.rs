@@ -19,7 +19,10 @@
 mod common;
 
 use common::{Cell, config, dense_pack, rigged};
-use sandpack_lab::membrane::MembraneScheme;
+use sandpack_dem::DVec3;
+use sandpack_lab::membrane::{
+    LateralShape, MembraneParams, MembraneScheme, boundary_forces, find_boundary_slabs,
+};
 use sandpack_lab::procedure::{
     Lateral, MemorySink, Procedure, ProcedureKind, Progress, StressTarget,
 };
@@ -89,7 +92,10 @@ fn scaled_scheme_imposes_the_target_during_consolidation_and_shear() {
     assert_eq!(p, Progress::Done);
     let shear = &sink.rows[start..];
     assert!(shear.len() > 10);
-    let lateral: Vec<f64> = shear.iter().map(|r| 0.5 * (r.sigma_xx_interior + r.sigma_yy_interior) / P).collect();
+    let lateral: Vec<f64> = shear
+        .iter()
+        .map(|r| 0.5 * (r.sigma_xx_interior + r.sigma_yy_interior) / P)
+        .collect();
     let mut worst = 0.0f64;
     for (k, r) in shear.iter().enumerate() {
         let window = &lateral[k.saturating_sub(2)..(k + 3).min(lateral.len())];
@@ -119,4 +125,83 @@ fn scaled_scheme_imposes_the_target_during_consolidation_and_shear() {
         worst < 0.10,
         "interior lateral stress off by {worst:.3} during shear"
     );
+}
+
+/// Per fifth of the height: boundary force / (2π R̄_k ΔH) / P, and the boundary count, for
+/// grains at `pos` between platens `h` apart centred on `zm`.
+fn end_confinement(
+    pos: &[DVec3],
+    radius: &[f64],
+    (zm, h): (f64, f64),
+    slab: Option<f64>,
+) -> Vec<(f64, usize)> {
+    let r_max = radius.iter().copied().fold(0.0, f64::max);
+    let shape = LateralShape::Cylinder { centre: [0.0, 0.0] };
+    let (members, widths) =
+        find_boundary_slabs(pos, radius, shape, 2.0 * r_max, slab.map(|f| f * r_max));
+    let areas = widths.face_areas(shape, h);
+    let forces = boundary_forces(
+        &members,
+        pos,
+        radius,
+        shape,
+        [P, 0.0, 0.0, 0.0],
+        areas,
+        MembraneScheme::Scaled,
+    );
+    let lo = zm - 0.5 * h;
+    let dh = h / 5.0;
+    let mut force = [0.0; 5];
+    let mut outer = [0.0; 5];
+    let mut count = [0usize; 5];
+    for (m, f) in members.iter().zip(&forces) {
+        let i = m.index as usize;
+        let k = (((pos[i].z - lo) / dh).max(0.0) as usize).min(4);
+        force[k] += f.length();
+        outer[k] += pos[i].x.hypot(pos[i].y) + radius[i];
+        count[k] += 1;
+    }
+    (0..5)
+        .map(|k| {
+            let rbar = outer[k] / count[k].max(1) as f64;
+            let area = 2.0 * std::f64::consts::PI * rbar * dh;
+            (force[k] / area / P, count[k])
+        })
+        .collect()
+}
+
+fn worst(v: &[(f64, usize)]) -> f64 {
+    v.iter().map(|s| (s.0 - 1.0).abs()).fold(0.0, f64::max)
+}
+
+#[test]
+fn barrelled_specimen_is_confined_in_every_fifth_of_its_height() {
+    let pack = dense_pack(Cell::Cylinder, 0.024, 0.036, 11);
+    let r_max = pack.radii.iter().copied().fold(0.0, f64::max);
+    let (z0, z1) = pack
+        .centres
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), c| {
+            (a.min(c[2]), b.max(c[2]))
+        });
+    let (zm, h) = (0.5 * (z0 + z1), z1 - z0 + 2.0 * r_max);
+    for b in [0.06, 0.10, 0.20] {
+        let pos: Vec<DVec3> = pack
+            .centres
+            .iter()
+            .map(|c| {
+                let zeta = (c[2] - zm) / h;
+                let f = 1.0 + b * (1.0 - 4.0 * zeta * zeta);
+                DVec3::new(c[0] * f, c[1] * f, c[2])
+            })
+            .collect();
+        for sf in [MembraneParams::default().slab_factor, Some(4.0)] {
+            let v = end_confinement(&pos, &pack.radii, (zm, h), sf);
+            eprintln!("barrel b {b}, slab {sf:?}: worst {:.3} {v:.3?}", worst(&v));
+            assert!(
+                worst(&v) < 0.10,
+                "barrel {b}, slab {sf:?}: σ/P per fifth {v:?}"
+            );
+        }
+    }
 }
