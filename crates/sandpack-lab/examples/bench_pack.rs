@@ -4,10 +4,13 @@
 //!
 //! Run once, release build: `cargo run --release -p sandpack-lab --example bench_pack`.
 //! Optional arguments: `cylinder` or `cuboid` to run one; `by-class` for the thesis's
-//! class-by-class growth.
+//! class-by-class growth. Floaters are removed with the default gap rule and reported with
+//! the near-contact coordination and fabric.
 
 use sandpack_lab::gsd::{Geometry, Gsd};
-use sandpack_lab::specimen::{GrowthOrder, PackingParams, SpecimenParams, make_specimen};
+use sandpack_lab::specimen::{
+    FloaterParams, GrowthOrder, PackingParams, SpecimenParams, make_specimen,
+};
 use std::time::Instant;
 
 const IN: f64 = 0.0254;
@@ -53,7 +56,7 @@ fn main() {
         }
         let params = SpecimenParams {
             packing,
-            floaters: None,
+            floaters: Some(FloaterParams::default()),
             material: None,
         };
         let t = Instant::now();
@@ -72,10 +75,11 @@ fn main() {
         let sum = &s.summary;
         let n = s.pack.len();
         let steps: u64 = sum.stages.iter().map(|x| x.steps).sum();
+        let removed: u64 = sum.classes.iter().map(|c| c.removed).sum();
         println!(
             "{name}: {n} grains, {secs:.1} s, {steps} steps ({:.2e} particle-steps/s), \
              porosity {:.5}, max overlap/r {:.2e}, mean {:.2e}, Z {:.2}, max wall stress {:.3e} Pa, \
-             fabric ratio {:.3}, converged {}",
+             fabric ratio {:.3}; floaters removed {} ({:.1} %); within gap {}: Z {:.2}, fabric ratio {:.3}; converged {}",
             n as f64 * steps as f64 / secs,
             sum.porosity,
             sum.overlap.max_over_radius,
@@ -86,6 +90,11 @@ fn main() {
                 .map(|w| w.stress)
                 .fold(0.0, f64::max),
             sum.fabric_ratio,
+            removed,
+            100.0 * removed as f64 / (n as u64 + removed) as f64,
+            sum.near_gap,
+            sum.near_coordination_number,
+            sum.near_fabric_ratio,
             sum.converged
         );
         for st in &sum.stages {
