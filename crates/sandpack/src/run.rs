@@ -173,7 +173,7 @@ pub fn run(args: &RunArgs) -> Result<()> {
     if let Some(b) = exp.bonds
         && b.install == BondInstall::BeforeConsolidation
     {
-        let n = world.install_bonds(bond_params(&exp), 0.0);
+        let n = world.install_bonds(bond_params(&exp), bond_gap(&exp, &spec.pack));
         println!("installed {n} parallel bonds on the packed specimen");
         state.bonds_installed = true;
     }
@@ -287,7 +287,7 @@ fn make_specimen(exp: &Experiment, dir: &Path) -> Result<specimen::Specimen> {
     material.local_damping = exp.material.local_damping;
     let params = specimen::SpecimenParams {
         packing,
-        floaters: None,
+        floaters: exp.floater_params(),
         material: Some(material),
     };
     let bar = bar("{spinner} specimen: {msg} [{elapsed_precise}]");
@@ -314,6 +314,17 @@ fn make_specimen(exp: &Experiment, dir: &Path) -> Result<specimen::Specimen> {
         spec.summary.fabric_ratio
     );
     Ok(spec)
+}
+
+/// Largest surface gap bonded on the packed specimen, m. A radius-expansion pack at the
+/// thesis's porosity is nearly stress-free, so few pairs overlap; the pairs the floater rule
+/// counts as touching (gap ≤ its fraction of the smaller radius, taken here with the
+/// smallest radius) are the ones cemented, as PFC bonded the contacts of its packs.
+fn bond_gap(exp: &Experiment, pack: &sandpack_pack::Pack) -> f64 {
+    let fraction = exp
+        .floater_params()
+        .map_or(specimen::FloaterParams::DEFAULT_GAP, |f| f.gap);
+    fraction * pack.r_min()
 }
 
 fn bond_params(exp: &Experiment) -> sandpack_dem::bond::BondParams {
