@@ -16,7 +16,11 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 #[derive(Parser)]
-#[command(name = "sandpack", version, about = "A laboratory in a computer for sand")]
+#[command(
+    name = "sandpack",
+    version,
+    about = "A laboratory in a computer for sand"
+)]
 struct Cli {
     /// Worker threads (default: all cores). Results do not depend on it.
     #[arg(long, global = true)]

@@ -40,9 +40,9 @@ pub fn parse_throat_rule(s: &str) -> Result<ThroatRule> {
     match s {
         "in-face" => Ok(ThroatRule::InFace),
         "tangent-circle" => Ok(ThroatRule::TangentCircle),
-        other => anyhow::bail!(
-            "throat rule '{other}' is not known; allowed: in-face, tangent-circle"
-        ),
+        other => {
+            anyhow::bail!("throat rule '{other}' is not known; allowed: in-face, tangent-circle")
+        }
     }
 }
 
@@ -50,7 +50,9 @@ fn parse_centre(s: &str) -> Result<[f64; 3]> {
     // "x,y,z unit": the unit applies to all three numbers.
     let (nums, unit) = match s.trim().rsplit_once(char::is_whitespace) {
         Some((n, u)) if u.chars().any(char::is_alphabetic) => (n, u),
-        _ => anyhow::bail!("--centre '{s}': give three numbers and a length unit, e.g. '0,0,1.5 mm'"),
+        _ => {
+            anyhow::bail!("--centre '{s}': give three numbers and a length unit, e.g. '0,0,1.5 mm'")
+        }
     };
     let parts: Vec<&str> = nums.split(',').map(str::trim).collect();
     anyhow::ensure!(
@@ -180,7 +182,13 @@ pub fn write_outputs(
         #[serde(flatten)]
         report: &'a PermeabilityReport,
     }
-    sandpack_io::table::write_json(dir.join("permeability.json"), &Out { options: opts, report })?;
+    sandpack_io::table::write_json(
+        dir.join("permeability.json"),
+        &Out {
+            options: opts,
+            report,
+        },
+    )?;
     let rows: Vec<[f64; 12]> = report
         .directions
         .iter()
@@ -204,8 +212,18 @@ pub fn write_outputs(
     sandpack_io::table::write_csv(
         dir.join("directions.csv"),
         &[
-            "region", "nx", "ny", "nz", "k_m2", "k_over_kiso", "inflow_m3_s", "outflow_m3_s",
-            "imbalance", "qx_m_s", "qy_m_s", "qz_m_s",
+            "region",
+            "nx",
+            "ny",
+            "nz",
+            "k_m2",
+            "k_over_kiso",
+            "inflow_m3_s",
+            "outflow_m3_s",
+            "imbalance",
+            "qx_m_s",
+            "qy_m_s",
+            "qz_m_s",
         ],
         &rows,
     )?;
@@ -213,7 +231,11 @@ pub fn write_outputs(
         dir.join("directional_permeability"),
         &SphereMap {
             title: "Directional permeability (lower hemisphere, equal area)".into(),
-            directions: report.directions.iter().map(|d| d.region.direction).collect(),
+            directions: report
+                .directions
+                .iter()
+                .map(|d| d.region.direction)
+                .collect(),
             values: report.directions.iter().map(|d| d.k_m2 / DARCY).collect(),
             colour_label: "K [D]".into(),
             colour_range: None,
@@ -248,7 +270,11 @@ pub fn write_outputs(
 /// and the three principal axes projected onto it.
 fn principal_views(dir: &Path, r: &PermeabilityReport) -> Result<()> {
     let m = r.ellipsoid.quadric;
-    let views = [("x", 1, 2, "y", "z"), ("y", 0, 2, "x", "z"), ("z", 0, 1, "x", "y")];
+    let views = [
+        ("x", 1, 2, "y", "z"),
+        ("y", 0, 2, "x", "z"),
+        ("z", 0, 1, "x", "y"),
+    ];
     for (name, i, j, li, lj) in views {
         let mut section = Vec::with_capacity(181);
         for k in 0..=180 {
@@ -274,13 +300,21 @@ fn principal_views(dir: &Path, r: &PermeabilityReport) -> Result<()> {
         let lim = r.ellipsoid.semi_axes[0] * 1.15;
         // The plot area is about 1.45 times wider than tall: widen x so the section keeps its shape.
         let mut axes = Axes::new(
-            format!("Principal permeability directions seen from {}", name.to_uppercase()),
+            format!(
+                "Principal permeability directions seen from {}",
+                name.to_uppercase()
+            ),
             format!("{li} component of √(K/K0)"),
             format!("{lj} component of √(K/K0)"),
         );
         axes.x_range = Some((-1.45 * lim, 1.45 * lim));
         axes.y_range = Some((-lim, lim));
-        plot::line_chart(dir.join(format!("principal_from_{name}")), &axes, &series, false)?;
+        plot::line_chart(
+            dir.join(format!("principal_from_{name}")),
+            &axes,
+            &series,
+            false,
+        )?;
     }
     Ok(())
 }

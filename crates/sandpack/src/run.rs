@@ -141,7 +141,10 @@ pub fn run(args: &RunArgs) -> Result<()> {
             std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?,
             p.display().to_string(),
         ),
-        None => (DEFAULT_EXPERIMENT.to_string(), "built-in default".to_string()),
+        None => (
+            DEFAULT_EXPERIMENT.to_string(),
+            "built-in default".to_string(),
+        ),
     };
     let exp = Experiment::from_toml(&text).with_context(|| format!("experiment {source}"))?;
     println!("experiment {source}:\n{}", exp.summary());
@@ -212,7 +215,10 @@ pub fn pack(args: &PackArgs) -> Result<()> {
             std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?,
             p.display().to_string(),
         ),
-        None => (DEFAULT_EXPERIMENT.to_string(), "built-in default".to_string()),
+        None => (
+            DEFAULT_EXPERIMENT.to_string(),
+            "built-in default".to_string(),
+        ),
     };
     let exp = Experiment::from_toml(&text).with_context(|| format!("experiment {source}"))?;
     let spec = make_specimen(&exp, &args.out)?;
@@ -334,7 +340,10 @@ fn bond_params(exp: &Experiment) -> sandpack_dem::bond::BondParams {
 
 /// The engine world of the laboratory test: the specimen's grains with the experiment's
 /// material, the rig's walls, rolling resistance and spin curbing.
-fn lab_world(exp: &Experiment, pack: &sandpack_pack::Pack) -> Result<(World, Procedure, Option<SpinCurb>)> {
+fn lab_world(
+    exp: &Experiment,
+    pack: &sandpack_pack::Pack,
+) -> Result<(World, Procedure, Option<SpinCurb>)> {
     let mut world = world_from_pack(pack, exp.sim_params(), exp.material())?;
     let rig = Rig::install(
         &mut world,
@@ -537,16 +546,22 @@ fn drive(
             }
         }
         if let Some(row) = state.rows.last() {
-            let eta = if row.axial_strain > 0.0 && proc.stage == sandpack_lab::procedure::Stage::Shear {
-                let el = t0.elapsed().as_secs_f64();
-                format!("  {:.0}% of shear", 100.0 * row.axial_strain / target).to_string()
-                    + &format!(", {el:.0} s elapsed")
-            } else {
-                String::new()
-            };
+            let eta =
+                if row.axial_strain > 0.0 && proc.stage == sandpack_lab::procedure::Stage::Shear {
+                    let el = t0.elapsed().as_secs_f64();
+                    format!("  {:.0}% of shear", 100.0 * row.axial_strain / target).to_string()
+                        + &format!(", {el:.0} s elapsed")
+                } else {
+                    String::new()
+                };
             bar.set_message(format!(
                 "{:?}  step {}  εa {:.4}  σzz {:.4e} Pa  q {:.4e} Pa  εv {:+.4}{eta}",
-                proc.stage, row.step, row.axial_strain, row.sigma_zz_platens, row.deviatoric_stress, row.volumetric_strain
+                proc.stage,
+                row.step,
+                row.axial_strain,
+                row.sigma_zz_platens,
+                row.deviatoric_stress,
+                row.volumetric_strain
             ));
             bar.tick();
         }
@@ -568,7 +583,9 @@ fn drive(
                     && !state.bonds_installed
                 {
                     let n = world.install_bonds(bond_params(exp), 0.0);
-                    bar.suspend(|| println!("installed {n} parallel bonds on the consolidated specimen"));
+                    bar.suspend(|| {
+                        println!("installed {n} parallel bonds on the consolidated specimen")
+                    });
                     state.bonds_installed = true;
                 }
             }
@@ -588,11 +605,7 @@ fn finish(dir: &Path, exp: &Experiment, world: &World, state: &RunState) -> Resu
     sandpack_io::table::write_json(dir.join("cracks.json"), &world.cracks)?;
     sandpack_io::table::write_csv_records(
         dir.join("cracks.csv"),
-        &world
-            .cracks
-            .iter()
-            .map(CrackRow::from)
-            .collect::<Vec<_>>(),
+        &world.cracks.iter().map(CrackRow::from).collect::<Vec<_>>(),
     )?;
     sandpack_io::vtk::write_cracks_vtp(dir.join("cracks.vtp"), &world.cracks)?;
     let shear: Vec<&HistoryRow> = state
@@ -603,12 +616,22 @@ fn finish(dir: &Path, exp: &Experiment, world: &World, state: &RunState) -> Resu
     let figs = dir.join("figures");
     std::fs::create_dir_all(&figs).with_context(|| format!("creating {}", figs.display()))?;
     let pts = |f: &dyn Fn(&HistoryRow) -> f64| -> Vec<(f64, f64)> {
-        shear.iter().map(|r| (100.0 * r.axial_strain, f(r))).collect()
+        shear
+            .iter()
+            .map(|r| (100.0 * r.axial_strain, f(r)))
+            .collect()
     };
     plot::line_chart(
         figs.join("deviatoric_stress"),
-        &Axes::new("Deviatoric stress", "axial strain [%]", "q = σzz − σlateral [kPa]"),
-        &[Series::new(exp.name.clone(), pts(&|r| r.deviatoric_stress / 1e3))],
+        &Axes::new(
+            "Deviatoric stress",
+            "axial strain [%]",
+            "q = σzz − σlateral [kPa]",
+        ),
+        &[Series::new(
+            exp.name.clone(),
+            pts(&|r| r.deviatoric_stress / 1e3),
+        )],
         false,
     )?;
     plot::line_chart(
@@ -618,7 +641,10 @@ fn finish(dir: &Path, exp: &Experiment, world: &World, state: &RunState) -> Resu
             "axial strain [%]",
             "volumetric strain [%]",
         ),
-        &[Series::new(exp.name.clone(), pts(&|r| 100.0 * r.volumetric_strain))],
+        &[Series::new(
+            exp.name.clone(),
+            pts(&|r| 100.0 * r.volumetric_strain),
+        )],
         false,
     )?;
     plot::line_chart(

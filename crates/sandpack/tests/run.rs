@@ -65,7 +65,10 @@ fn tmp(name: &str) -> PathBuf {
 }
 
 fn sandpack(args: &[&str]) -> std::process::Output {
-    Command::new(bin()).args(args).output().expect("binary runs")
+    Command::new(bin())
+        .args(args)
+        .output()
+        .expect("binary runs")
 }
 
 fn ok(out: &std::process::Output) {
@@ -97,7 +100,14 @@ fn run_and_resume_give_the_same_history() {
     let full = dir.join("full");
     let part = dir.join("part");
     let e = exp.to_str().unwrap();
-    ok(&sandpack(&["run", e, "--out", full.to_str().unwrap(), "--checkpoint-every", "1500"]));
+    ok(&sandpack(&[
+        "run",
+        e,
+        "--out",
+        full.to_str().unwrap(),
+        "--checkpoint-every",
+        "1500",
+    ]));
     for f in [
         "experiment.toml",
         "summary.json",
@@ -117,7 +127,10 @@ fn run_and_resume_give_the_same_history() {
     }
     let hist = std::fs::read_to_string(full.join("history.csv")).unwrap();
     let szz = column(&hist, "sigma_zz_platens");
-    let k = szz.iter().position(|(s, _)| s == "shear").expect("a shear row");
+    let k = szz
+        .iter()
+        .position(|(s, _)| s == "shear")
+        .expect("a shear row");
     assert!(k > 0, "consolidation rows come first");
     let consolidated = szz[k - 1].1;
     let target = 50.0 * 6894.757293168361;
@@ -128,8 +141,20 @@ fn run_and_resume_give_the_same_history() {
 
     // Stop after 2,000 steps (mid-consolidation or early shear), resume, stop again, resume.
     let p = part.to_str().unwrap();
-    ok(&sandpack(&["run", e, "--out", p, "--checkpoint-every", "1500", "--stop-after", "2000"]));
-    assert!(!part.join("summary.json").exists(), "a stopped run has no summary yet");
+    ok(&sandpack(&[
+        "run",
+        e,
+        "--out",
+        p,
+        "--checkpoint-every",
+        "1500",
+        "--stop-after",
+        "2000",
+    ]));
+    assert!(
+        !part.join("summary.json").exists(),
+        "a stopped run has no summary yet"
+    );
     ok(&sandpack(&["resume", p, "--stop-after", "2500"]));
     ok(&sandpack(&["resume", p]));
     let a = std::fs::read(full.join("history.csv")).unwrap();
@@ -146,7 +171,12 @@ fn fails_with(text: &str, needles: &[&str]) {
     let exp = dir.join("bad.toml");
     std::fs::write(&exp, text).unwrap();
     let out_dir = dir.join("out");
-    let out = sandpack(&["run", exp.to_str().unwrap(), "--out", out_dir.to_str().unwrap()]);
+    let out = sandpack(&[
+        "run",
+        exp.to_str().unwrap(),
+        "--out",
+        out_dir.to_str().unwrap(),
+    ]);
     assert!(!out.status.success(), "a bad file must fail");
     let err = String::from_utf8_lossy(&out.stderr);
     for n in needles {
@@ -159,8 +189,14 @@ fn fails_with(text: &str, needles: &[&str]) {
 #[test]
 fn bad_experiment_files_are_refused_before_anything_is_written() {
     fails_with(&TINY.replace("\"50 psi\"", "\"50 psu\""), &["psu", "psi"]);
-    fails_with(&TINY.replace("seed = 3", "seed = 3\ncolour = 1"), &["colour"]);
-    fails_with(&TINY.replace("\"1 %\"\n\n[output]", "\"60 %\"\n\n[output]"), &["axial_strain"]);
+    fails_with(
+        &TINY.replace("seed = 3", "seed = 3\ncolour = 1"),
+        &["colour"],
+    );
+    fails_with(
+        &TINY.replace("\"1 %\"\n\n[output]", "\"60 %\"\n\n[output]"),
+        &["axial_strain"],
+    );
 }
 
 #[test]
@@ -170,6 +206,9 @@ fn an_occupied_results_folder_is_not_overwritten() {
     let out = sandpack(&["run", "--out", dir.to_str().unwrap()]);
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("resume"));
-    assert_eq!(std::fs::read_to_string(dir.join("keep.txt")).unwrap(), "precious");
+    assert_eq!(
+        std::fs::read_to_string(dir.join("keep.txt")).unwrap(),
+        "precious"
+    );
     let _ = std::fs::remove_dir_all(Path::new(&dir));
 }
