@@ -1062,6 +1062,8 @@ impl World {
                     }
                     b.xo.resize(xin.len(), PairOut::default());
                     b.xen.resize(xin.len(), [0.0; 3]);
+                    b.xt.resize(xin.len(), false);
+                    b.act.resize(CHUNK, [0; 2]);
                     b.xm.resize(if has_extras { xin.len() } else { 0 }, DVec3::ZERO);
                     b.outs.resize(CHUNK, PairOut::default());
                     b.mouts
@@ -1111,7 +1113,11 @@ impl World {
                             &mut dummy
                         };
                         buf.xen[q] = [0.0; 3];
-                        let (o, m, cr) = kern.pair(s, e, &mut buf.xen[q]);
+                        let Some((o, m, cr)) = kern.pair(s, e, &mut buf.xen[q]) else {
+                            buf.xt[q] = false;
+                            continue;
+                        };
+                        buf.xt[q] = true;
                         if let Some((mode, ns, ss)) = cr {
                             buf.cracks.push((plan.xin[b][q], mode, ns, ss));
                         }
@@ -1131,6 +1137,9 @@ impl World {
                     let mut run = [0.0f64; 3];
                     for (c, chunk) in sl.chunks_mut(CHUNK).enumerate() {
                         let base = c * CHUNK;
+                        // Only touching pairs are summed (a pair out of reach adds nothing),
+                        // so their outputs are packed with the particle indices.
+                        let mut na = 0;
                         for k in 0..chunk.len() {
                             let s = &mut chunk[k];
                             let hi = s.a.max(s.b) as usize;
@@ -1150,23 +1159,23 @@ impl World {
                                 run_lo = lo;
                                 run = [0.0; 3];
                             }
-                            let (o, m, cr) = kern.pair(s, e, &mut run);
+                            let Some((o, m, cr)) = kern.pair(s, e, &mut run) else {
+                                continue;
+                            };
                             if let Some((mode, ns, ss)) = cr {
                                 buf.cracks.push(((s0 + base + k) as u32, mode, ns, ss));
                             }
-                            buf.outs[k] = o;
+                            buf.outs[na] = o;
+                            buf.act[na] = [s.a, s.b];
                             if has_extras {
-                                buf.mouts[k] = m;
+                                buf.mouts[na] = m;
                             }
+                            na += 1;
                         }
-                        for (k, s) in chunk.iter().enumerate() {
-                            let (i, j) = (s.a as usize, s.b as usize);
-                            if i.max(j) >= p1 {
-                                continue;
-                            }
-                            let o = &buf.outs[k];
+                        for ((o, ij), q) in buf.outs[..na].iter().zip(&buf.act[..na]).zip(0..) {
+                            let (i, j) = (ij[0] as usize, ij[1] as usize);
                             let m = if has_extras {
-                                buf.mouts[k]
+                                buf.mouts[q]
                             } else {
                                 DVec3::ZERO
                             };
@@ -1221,6 +1230,9 @@ impl World {
                         pe[lo][0] += en[0];
                         pe[lo][1] += en[1];
                         pe[lo][2] += en[2];
+                        if !src.xt[q] {
+                            continue;
+                        }
                         if s.a < s.b {
                             side_a(&mut fo[lo], &mut to[lo], &src.xo[q], m, has_extras);
                         } else {
@@ -1656,6 +1668,8 @@ impl World {
                     + b.xe.capacity() * std::mem::size_of::<Extra>()
                     + (b.xo.capacity() + b.outs.capacity()) * std::mem::size_of::<PairOut>()
                     + (b.xm.capacity() + b.mouts.capacity()) * std::mem::size_of::<DVec3>()
+                    + b.xt.capacity()
+                    + b.act.capacity() * std::mem::size_of::<[u32; 2]>()
             })
             .sum();
         bufs + s.wout.capacity() * std::mem::size_of::<WallOut>()
@@ -1802,8 +1816,11 @@ pub(crate) struct BlockBuf {
     xo: Vec<PairOut>,
     xm: Vec<DVec3>,
     xen: Vec<[f64; 3]>,
-    /// One chunk of own-slot outputs.
+    /// Whether each cross slot touched (only touching pairs are summed).
+    xt: Vec<bool>,
+    /// Outputs of the touching own slots of one chunk, packed, with their particles.
     outs: Vec<PairOut>,
+    act: Vec<[u32; 2]>,
     mouts: Vec<DVec3>,
     cracks: Vec<(u32, CrackMode, f64, f64)>,
 }
@@ -1820,14 +1837,15 @@ struct Kern<'a> {
 
 impl Kern<'_> {
     /// One pair slot: output (force on B, torque direction, lever arms), contact moment on
-    /// B, energies added to `en`, and a crack when its bond broke.
+    /// B, energies added to `en`, and a crack when its bond broke; `None` when the pair is
+    /// out of reach (it then adds nothing to any sum).
     #[inline(always)]
     fn pair(
         &self,
         s: &mut PairSlot,
         ex: &mut Extra,
         en: &mut [f64; 3],
-    ) -> (PairOut, DVec3, Option<(CrackMode, f64, f64)>) {
+    ) -> Option<(PairOut, DVec3, Option<(CrackMode, f64, f64)>)> {
         let (p, table, rtable, nm, dt, has_extras) = (
             self.p,
             self.table,
@@ -1853,7 +1871,7 @@ impl Kern<'_> {
                     ex.rolling = RollingState::default();
                 }
             }
-            return (PairOut::default(), DVec3::ZERO, None);
+            return None;
         }
         let dist = dist2.sqrt();
         let nrm = d * (1.0 / dist);
@@ -1949,7 +1967,7 @@ impl Kern<'_> {
         if has_extras {
             ex.prev_n = nrm;
         }
-        (
+        Some((
             PairOut {
                 f,
                 tq: -nrm.cross(ft),
@@ -1958,6 +1976,6 @@ impl Kern<'_> {
             },
             moment,
             crack,
-        )
+        ))
     }
 }
