@@ -1825,6 +1825,9 @@ pub(crate) struct BlockBuf {
     cracks: Vec<(u32, CrackMode, f64, f64)>,
 }
 
+/// A touching pair's output, its contact moment on B, and the crack when its bond broke.
+type PairResult = (PairOut, DVec3, Option<(CrackMode, f64, f64)>);
+
 /// Everything the pair kernel reads besides the slot itself.
 struct Kern<'a> {
     p: &'a Ctx<'a>,
@@ -1840,12 +1843,7 @@ impl Kern<'_> {
     /// B, energies added to `en`, and a crack when its bond broke; `None` when the pair is
     /// out of reach (it then adds nothing to any sum).
     #[inline(always)]
-    fn pair(
-        &self,
-        s: &mut PairSlot,
-        ex: &mut Extra,
-        en: &mut [f64; 3],
-    ) -> Option<(PairOut, DVec3, Option<(CrackMode, f64, f64)>)> {
+    fn pair(&self, s: &mut PairSlot, ex: &mut Extra, en: &mut [f64; 3]) -> Option<PairResult> {
         let (p, table, rtable, nm, dt, has_extras) = (
             self.p,
             self.table,
