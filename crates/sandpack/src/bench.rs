@@ -6,6 +6,7 @@
 //! resistance on every contact, to show what cementation and grain shape cost.
 
 use anyhow::{Context, Result};
+use clap::ValueEnum;
 use sandpack_dem::World;
 use sandpack_dem::bond::BondParams;
 use sandpack_dem::rolling::RollingParams;
@@ -85,7 +86,7 @@ fn one(pack: &sandpack_pack::Pack, threads: usize, steps: u64, v: Variant) -> Re
         cpu_seconds,
         rate: n as f64 * steps as f64 / seconds,
         contacts: w.coordination_number(),
-        top_force: -w.walls[sandpack_dem::bench::TOP_WALL].force.z,
+        top_force: w.walls[sandpack_dem::bench::TOP_WALL].force.z,
         kinetic: w.kinetic_energy(),
         bytes: w.bytes_per_particle(),
         bonds,
@@ -131,7 +132,8 @@ pub fn dem(
             let f = one(&pack, t, steps, v)?;
             println!(
                 "{:>13} {:>7} {:>9.3} {:>9} {:>16.4e} {:>13.4} {:>13.4} {:>11.4e} {:>11.0} {:>8}",
-                format!("{v:?}").to_lowercase(),
+                v.to_possible_value()
+                    .map_or(String::new(), |p| p.get_name().to_string()),
                 f.threads,
                 f.seconds,
                 f.cpu_seconds.map_or("-".to_string(), |c| format!("{c:.3}")),
