@@ -386,6 +386,16 @@ fn check_options(a: &AnalyzeArgs) -> Result<()> {
 }
 
 /// `sandpack analyze <folder>`.
+/// Whether the run's specimen is a cylinder (from `experiment.resolved.json`); a folder
+/// without it (a pack from elsewhere) is taken as a cuboid, the snapshot's boundary box.
+fn is_cylinder(folder: &Path) -> bool {
+    std::fs::read_to_string(folder.join("experiment.resolved.json"))
+        .ok()
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+        .and_then(|v| v.pointer("/specimen/geometry").cloned())
+        .is_some_and(|g| g.get("Cylinder").is_some())
+}
+
 pub fn run(args: &AnalyzeArgs) -> Result<()> {
     check_options(args)?;
     let folder = &args.folder;
@@ -441,6 +451,7 @@ pub fn run(args: &AnalyzeArgs) -> Result<()> {
         None
     };
 
+    let cylinder = is_cylinder(folder);
     let mut snaps = Vec::new();
     let mut last_boundary = reference_snap.boundary;
     for e in &chosen {
@@ -459,6 +470,7 @@ pub fn run(args: &AnalyzeArgs) -> Result<()> {
             (e.label != reference.label).then_some(&reference_snap),
             all_cracks.as_deref(),
             &dir,
+            cylinder,
         )?;
         eprintln!(
             "{}: porosity {:.4}{}",
