@@ -462,7 +462,7 @@ pub fn run(args: &AnalyzeArgs) -> Result<()> {
         };
         let dir = out.join(&e.label);
         create_dir(&dir)?;
-        let s = maps::analyse_snapshot(
+        let mut s = maps::analyse_snapshot(
             args,
             &e.label,
             &e.path,
@@ -470,8 +470,12 @@ pub fn run(args: &AnalyzeArgs) -> Result<()> {
             (e.label != reference.label).then_some(&reference_snap),
             all_cracks.as_deref(),
             &dir,
-            cylinder,
         )?;
+        if cylinder {
+            // Every sphere of a cylindrical specimen lies in its boundary box, so the box's
+            // solid is the cylinder's, whose volume is π/4 of the box's.
+            s.porosity = 1.0 - (1.0 - s.porosity) * 4.0 / std::f64::consts::PI;
+        }
         eprintln!(
             "{}: porosity {:.4}{}",
             e.label,

@@ -136,16 +136,7 @@ pub struct RunSummary {
 }
 
 pub fn run(args: &RunArgs) -> Result<()> {
-    let (text, source) = match &args.experiment {
-        Some(p) => (
-            std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?,
-            p.display().to_string(),
-        ),
-        None => (
-            DEFAULT_EXPERIMENT.to_string(),
-            "built-in default".to_string(),
-        ),
-    };
+    let (text, source) = experiment_text(args.experiment.as_deref())?;
     let exp = Experiment::from_toml(&text).with_context(|| format!("experiment {source}"))?;
     println!("experiment {source}:\n{}", exp.summary());
     anyhow::ensure!(args.checkpoint_every > 0, "--checkpoint-every must be ≥ 1");
@@ -210,16 +201,7 @@ pub fn resume(args: &ResumeArgs) -> Result<()> {
 }
 
 pub fn pack(args: &PackArgs) -> Result<()> {
-    let (text, source) = match &args.experiment {
-        Some(p) => (
-            std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?,
-            p.display().to_string(),
-        ),
-        None => (
-            DEFAULT_EXPERIMENT.to_string(),
-            "built-in default".to_string(),
-        ),
-    };
+    let (text, source) = experiment_text(args.experiment.as_deref())?;
     let exp = Experiment::from_toml(&text).with_context(|| format!("experiment {source}"))?;
     let spec = make_specimen(&exp, &args.out)?;
     println!(
@@ -230,6 +212,20 @@ pub fn pack(args: &PackArgs) -> Result<()> {
         args.out.display()
     );
     Ok(())
+}
+
+/// The experiment file's text and a name for messages; the built-in default without a file.
+fn experiment_text(path: Option<&Path>) -> Result<(String, String)> {
+    Ok(match path {
+        Some(p) => (
+            std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?,
+            p.display().to_string(),
+        ),
+        None => (
+            DEFAULT_EXPERIMENT.to_string(),
+            "built-in default".to_string(),
+        ),
+    })
 }
 
 /// Refuse to overwrite another run's results unless asked to.

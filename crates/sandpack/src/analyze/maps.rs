@@ -145,7 +145,6 @@ pub fn analyse_snapshot(
     reference: Option<&Snapshot>,
     cracks: Option<&[Crack]>,
     dir: &Path,
-    cylinder: bool,
 ) -> Result<SnapshotSummary> {
     let ctx = |what: &str| format!("{}: {what}", file.display());
     let r_max = snap.pack.r_max();
@@ -341,13 +340,7 @@ pub fn analyse_snapshot(
         step: snap.step,
         axial_strain: snap.axial_strain,
         particles: snap.pack.len(),
-        // Every sphere of a cylindrical specimen lies in its boundary box, so the solid of the
-        // box is the solid of the cylinder, whose volume is π/4 of the box's.
-        porosity: if cylinder {
-            1.0 - (1.0 - whole.porosity) * 4.0 / std::f64::consts::PI
-        } else {
-            whole.porosity
-        },
+        porosity: whole.porosity,
         porosity_map: stats(pmap.porosity.iter().map(|&p| Some(p))),
         slice_axis: normal,
         slice_position_m: position,
