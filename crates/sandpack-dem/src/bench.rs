@@ -34,6 +34,16 @@ pub struct BenchReport {
 
 /// Build the benchmark world from a pack (metres).
 pub fn benchmark_world(pack: &sandpack_pack::Pack, threads: usize) -> World {
+    benchmark_world_with_law(pack, threads, ContactLaw::HertzMindlin)
+}
+
+/// The benchmark problem with another contact law (same material, walls, damping and step),
+/// e.g. the PFC simplified Hertz–Mindlin the thesis's laboratory tests use.
+pub fn benchmark_world_with_law(
+    pack: &sandpack_pack::Pack,
+    threads: usize,
+    law: ContactLaw,
+) -> World {
     let g = 30e9;
     let nu = 0.064;
     let el = Elasticity::Hertz {
@@ -41,7 +51,7 @@ pub fn benchmark_world(pack: &sandpack_pack::Pack, threads: usize) -> World {
         poisson: nu,
     };
     let params = SimParams {
-        law: ContactLaw::HertzMindlin,
+        law,
         viscous: ViscousDamping::Restitution { e: 0.5 },
         local_damping: 0.0,
         gravity: DVec3::new(0.0, 0.0, -9.81),

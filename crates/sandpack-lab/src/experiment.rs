@@ -410,9 +410,15 @@ pub enum ConductanceChoice {
     Poiseuille,
 }
 
+fn yes() -> bool {
+    true
+}
+
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PermeabilitySection {
+    /// On unless switched off: a missing `[permeability]` table means the defaults.
+    #[serde(default = "yes")]
     pub enabled: bool,
     /// Control-sphere radius in maximum radii (thesis 12).
     #[serde(default)]
@@ -551,6 +557,7 @@ pub struct Experiment {
     pub bonds: Option<BondSpec>,
     pub rolling: RollingSpec,
     pub procedure: ProcedureConfig,
+    /// None: switched off (`[permeability] enabled = false`); a missing table means the defaults.
     pub permeability: Option<PermeabilitySpec>,
 }
 
@@ -657,8 +664,14 @@ impl ExperimentFile {
         let shear = self.resolve_shear(geometry)?;
         let output = self.resolve_output(shear.axial_strain)?;
         let membrane = self.resolve_membrane(geometry)?;
-        let permeability = match &self.permeability {
-            Some(p) if p.enabled => Some(PermeabilitySpec {
+        let on = PermeabilitySection {
+            enabled: true,
+            control_radius: None,
+            conductance: None,
+            viscosity: None,
+        };
+        let permeability = match self.permeability.as_ref().unwrap_or(&on) {
+            p if p.enabled => Some(PermeabilitySpec {
                 control_radius: check(
                     "permeability.control_radius",
                     p.control_radius.unwrap_or(12.0),

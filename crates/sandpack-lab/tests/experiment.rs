@@ -98,6 +98,21 @@ fn resolved_experiment_round_trips_through_toml() {
 }
 
 #[test]
+fn permeability_is_on_unless_switched_off() {
+    let on = Experiment::from_toml(MINIMAL).unwrap();
+    let p = on
+        .permeability
+        .expect("no [permeability] table means the defaults");
+    assert_eq!(p.control_radius, 12.0);
+    let off =
+        Experiment::from_toml(&format!("{MINIMAL}[permeability]\nenabled = false\n")).unwrap();
+    assert!(off.permeability.is_none());
+    let r =
+        Experiment::from_toml(&format!("{MINIMAL}[permeability]\ncontrol_radius = 8\n")).unwrap();
+    assert_eq!(r.permeability.unwrap().control_radius, 8.0);
+}
+
+#[test]
 fn strain_rate_is_accepted() {
     let e = Experiment::from_toml(&MINIMAL.replace("\"0.1 m/s\"", "\"0.5 /s\"")).unwrap();
     assert_eq!(e.procedure.shear.loading, Loading::StrainRate(0.5));

@@ -23,6 +23,8 @@ pub enum Variant {
     Rolling,
     /// Both.
     BondsRolling,
+    /// The plain problem with the PFC simplified Hertz–Mindlin law of the laboratory tests.
+    PfcHertz,
 }
 
 /// Bonds soft enough that the benchmark's fixed step stays below the critical step, and
@@ -59,7 +61,17 @@ struct Figures {
 }
 
 fn one(pack: &sandpack_pack::Pack, threads: usize, steps: u64, v: Variant) -> Result<Figures> {
-    let mut w: World = sandpack_dem::bench::benchmark_world(pack, threads);
+    let mut w: World = if v == Variant::PfcHertz {
+        sandpack_dem::bench::benchmark_world_with_law(
+            pack,
+            threads,
+            sandpack_dem::ContactLaw::SimplifiedHertzMindlin {
+                wall_overlap_factor: 2.0,
+            },
+        )
+    } else {
+        sandpack_dem::bench::benchmark_world(pack, threads)
+    };
     let mut bonds = 0;
     if matches!(v, Variant::Bonds | Variant::BondsRolling) {
         bonds = w.install_bonds(bench_bond(), 0.0);

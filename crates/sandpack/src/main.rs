@@ -9,6 +9,7 @@ mod analyze;
 mod bench;
 mod perm;
 mod run;
+mod study;
 
 use anyhow::Result;
 use clap::{Parser, Subcommand};
@@ -42,6 +43,10 @@ enum Command {
     /// Failure analysis of a finished experiment's results folder: porosity, sliding and
     /// non-affine displacement maps, micro-crack statistics.
     Analyze(analyze::AnalyzeArgs),
+    /// A family of experiments differing in a few keys (confining pressure, stress
+    /// anisotropy, cohesion, grain sizes): one results folder per case, a comparison table,
+    /// overlaid curves and the failure envelope. A killed study continues where it stopped.
+    Study(study::StudyArgs),
     /// Failure envelope from several finished experiments (peak stress vs confinement).
     Envelope(analyze::EnvelopeArgs),
     /// Permeability ellipsoid and tensor of any `x y z r` pack file (Delaunay pore network,
@@ -81,8 +86,18 @@ fn main() -> ExitCode {
 }
 
 fn run(cli: Cli) -> Result<()> {
+    if let Some(t) = cli.threads {
+        anyhow::ensure!(t >= 1, "--threads {t}: at least 1");
+        // Every engine, specimen and pore-network pool without an explicit size uses the
+        // global one, so this is the one place the flag has to reach.
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(t)
+            .build_global()
+            .map_err(|e| anyhow::anyhow!("--threads {t}: {e}"))?;
+    }
     match cli.command {
         Command::Run(args) => run::run(&args),
+        Command::Study(args) => study::study(&args),
         Command::Resume(args) => run::resume(&args),
         Command::Pack(args) => run::pack(&args),
         Command::Perm(args) => perm::run(&args),

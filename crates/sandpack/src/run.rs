@@ -15,7 +15,9 @@ use sandpack_dem::{Controller, World};
 use sandpack_io::plot::{self, Axes, Series};
 use sandpack_lab::experiment::{BondInstall, ConductanceChoice, Experiment, RollingSpec};
 use sandpack_lab::history::HistoryRow;
-use sandpack_lab::procedure::{LabSink, Procedure, ProcedureKind, Progress, Rig, world_from_pack};
+use sandpack_lab::procedure::{
+    LabSink, Procedure, ProcedureKind, Progress, Rig, Stage, world_from_pack,
+};
 use sandpack_lab::{gsd, specimen};
 use sandpack_pack::Snapshot;
 use sandpack_pnm::{ConductanceModel, PermOptions, PermeabilityReport, Reference};
@@ -27,7 +29,7 @@ use std::time::Instant;
 pub const DEFAULT_EXPERIMENT: &str = include_str!("../../../examples/quick.toml");
 
 /// Version of the run-state layout inside `checkpoint/state.bin`.
-const STATE_VERSION: u32 = 1;
+const STATE_VERSION: u32 = 2;
 
 #[derive(clap::Args)]
 pub struct RunArgs {
@@ -102,6 +104,57 @@ struct RunState {
     bonds_installed: bool,
     initial_porosity: Option<f64>,
     seconds: f64,
+    timings: Timings,
+}
+
+/// Wall time, processor time and engine steps spent in one stage of a run.
+#[derive(Debug, Default, Clone, Copy, Serialize, Deserialize)]
+pub struct StageTime {
+    pub wall_seconds: f64,
+    /// Processor time of the whole process (all threads), where the platform reports it.
+    pub cpu_seconds: f64,
+    pub steps: u64,
+    /// Particle-steps per wall-clock second (steps × particles / wall seconds).
+    pub particle_steps_per_second: f64,
+}
+
+/// Where a run spent its time, summed over resumes (`summary.json`, BENCHMARKS.md).
+#[derive(Debug, Default, Clone, Serialize, Deserialize)]
+pub struct Timings {
+    pub specimen: StageTime,
+    pub consolidation: StageTime,
+    pub shear: StageTime,
+    /// The pore-network analyses of the reference state and the snapshots.
+    pub permeability: StageTime,
+    /// Snapshots, checkpoints, history and the final files and figures.
+    pub output: StageTime,
+}
+
+/// Measures one piece of work and adds it to a stage.
+struct Stopwatch {
+    wall: Instant,
+    cpu: Option<f64>,
+}
+
+impl Stopwatch {
+    fn start() -> Self {
+        Self {
+            wall: Instant::now(),
+            cpu: sandpack_dem::bench::process_cpu_seconds(),
+        }
+    }
+
+    fn add_to(self, stage: &mut StageTime, steps: u64, particles: usize) {
+        stage.wall_seconds += self.wall.elapsed().as_secs_f64();
+        if let (Some(a), Some(b)) = (self.cpu, sandpack_dem::bench::process_cpu_seconds()) {
+            stage.cpu_seconds += b - a;
+        }
+        stage.steps += steps;
+        if stage.wall_seconds > 0.0 {
+            stage.particle_steps_per_second =
+                stage.steps as f64 * particles as f64 / stage.wall_seconds;
+        }
+    }
 }
 
 /// The end-of-run figures (`summary.json`).
@@ -133,6 +186,7 @@ pub struct RunSummary {
     pub permeability: Vec<PermEntry>,
     pub steps: u64,
     pub wall_seconds: f64,
+    pub timings: Timings,
 }
 
 pub fn run(args: &RunArgs) -> Result<()> {
@@ -145,13 +199,19 @@ pub fn run(args: &RunArgs) -> Result<()> {
         .with_context(|| format!("writing {}", args.out.join("experiment.toml").display()))?;
     sandpack_io::table::write_json(args.out.join("experiment.resolved.json"), &exp)?;
     let t0 = Instant::now();
+    let watch = Stopwatch::start();
 
     let spec = make_specimen(&exp, &args.out.join("specimen"))?;
+    let mut timings = Timings::default();
+    // Most specimen steps ran before the floaters were removed.
+    let placed: u64 = spec.summary.classes.iter().map(|c| c.placed).sum();
+    watch.add_to(&mut timings.specimen, spec.world.step, placed as usize);
     let (mut world, proc, curb) = lab_world(&exp, &spec.pack)?;
     let mut state = RunState {
         version: STATE_VERSION,
         experiment_text: text,
-        no_permeability: args.no_permeability,
+        // `[permeability] enabled = false` and the flag both switch the analyses off.
+        no_permeability: args.no_permeability || exp.permeability.is_none(),
         checkpoint_every: args.checkpoint_every,
         world: Vec::new(),
         procedure: Vec::new(),
@@ -163,6 +223,7 @@ pub fn run(args: &RunArgs) -> Result<()> {
         bonds_installed: false,
         initial_porosity: None,
         seconds: t0.elapsed().as_secs_f64(),
+        timings,
     };
     if let Some(b) = exp.bonds
         && b.install == BondInstall::BeforeConsolidation
@@ -524,6 +585,9 @@ fn drive(
             pending: Vec::new(),
             error: None,
         };
+        let stage_before = proc.stage;
+        let step_before = world.step;
+        let watch = Stopwatch::start();
         let progress = {
             let mut extra: Vec<&mut dyn Controller> = Vec::new();
             if let Some(c) = state.curb.as_mut() {
@@ -531,25 +595,38 @@ fn drive(
             }
             proc.advance(world, budget, &mut extra, &mut sink)?
         };
+        let n = world.particles.len();
+        let stage_time = match stage_before {
+            Stage::Consolidation => &mut state.timings.consolidation,
+            _ => &mut state.timings.shear,
+        };
+        watch.add_to(stage_time, world.step - step_before, n);
         let pending = std::mem::take(&mut sink.pending);
         if let Some(e) = sink.error.take() {
             return Err(e);
         }
         for (snap, label) in pending {
             if !state.no_permeability {
+                let watch = Stopwatch::start();
                 let (entry, _) = permeability(dir, exp, &label, &snap, state.k0)?;
+                watch.add_to(&mut state.timings.permeability, 0, n);
                 state.perm.push(entry);
             }
         }
         if let Some(row) = state.rows.last() {
-            let eta =
-                if row.axial_strain > 0.0 && proc.stage == sandpack_lab::procedure::Stage::Shear {
-                    let el = t0.elapsed().as_secs_f64();
-                    format!("  {:.0}% of shear", 100.0 * row.axial_strain / target).to_string()
-                        + &format!(", {el:.0} s elapsed")
-                } else {
-                    String::new()
-                };
+            let eta = if row.axial_strain > 0.0 && proc.stage == Stage::Shear {
+                // The shear stage runs at a constant platen speed, so its strain grows
+                // linearly in steps and the time left scales with the strain left.
+                let sheared = state.timings.shear.wall_seconds;
+                let left = sheared * (target - row.axial_strain).max(0.0) / row.axial_strain;
+                format!(
+                    "  {:.0}% of shear, ETA {}",
+                    100.0 * row.axial_strain / target,
+                    clock(left)
+                )
+            } else {
+                String::new()
+            };
             bar.set_message(format!(
                 "{:?}  step {}  εa {:.4}  σzz {:.4e} Pa  q {:.4e} Pa  εv {:+.4}{eta}",
                 proc.stage,
@@ -565,11 +642,15 @@ fn drive(
             Progress::Running => {}
             Progress::Consolidated => {
                 bar.suspend(|| println!("consolidated at step {}", world.step));
+                let watch = Stopwatch::start();
                 let snap = proc.snapshot(world, 0.0);
                 write_snapshot(dir, "consolidated", &snap, Some(&world.to_checkpoint()))?;
+                watch.add_to(&mut state.timings.output, 0, n);
                 state.snapshots.push("consolidated".into());
                 if !state.no_permeability {
+                    let watch = Stopwatch::start();
                     let (entry, report) = permeability(dir, exp, "consolidated", &snap, None)?;
+                    watch.add_to(&mut state.timings.permeability, 0, n);
                     state.k0 = Some(report.sphere.k_iso);
                     state.initial_porosity = Some(entry.porosity);
                     state.perm.push(entry);
@@ -588,16 +669,29 @@ fn drive(
             Progress::Done => break,
         }
         state.seconds = t0.elapsed().as_secs_f64();
+        let watch = Stopwatch::start();
         save_state(dir, &mut state, world, &proc)?;
+        watch.add_to(&mut state.timings.output, 0, n);
     }
     bar.finish_and_clear();
     state.seconds = t0.elapsed().as_secs_f64();
     save_state(dir, &mut state, world, &proc)?;
-    finish(dir, exp, world, &state)
+    finish(dir, exp, world, &mut state)
+}
+
+/// Seconds as `1h02m03s`, `4m05s` or `6s`.
+fn clock(seconds: f64) -> String {
+    let s = seconds.round().max(0.0) as u64;
+    match (s / 3600, s / 60 % 60, s % 60) {
+        (0, 0, sec) => format!("{sec}s"),
+        (0, m, sec) => format!("{m}m{sec:02}s"),
+        (h, m, sec) => format!("{h}h{m:02}m{sec:02}s"),
+    }
 }
 
 /// Cracks, figures and `summary.json`.
-fn finish(dir: &Path, exp: &Experiment, world: &World, state: &RunState) -> Result<()> {
+fn finish(dir: &Path, exp: &Experiment, world: &World, state: &mut RunState) -> Result<()> {
+    let watch = Stopwatch::start();
     sandpack_io::table::write_json(dir.join("cracks.json"), &world.cracks)?;
     sandpack_io::table::write_csv_records(
         dir.join("cracks.csv"),
@@ -671,6 +765,8 @@ fn finish(dir: &Path, exp: &Experiment, world: &World, state: &RunState) -> Resu
             true,
         )?;
     }
+    // Everything but summary.json itself is in the output time it reports.
+    watch.add_to(&mut state.timings.output, 0, world.particles.len());
     let summary = summarize(exp, world, state);
     sandpack_io::table::write_json(dir.join("summary.json"), &summary)?;
     println!(
@@ -690,6 +786,19 @@ fn finish(dir: &Path, exp: &Experiment, world: &World, state: &RunState) -> Resu
             p.label, p.k_iso_m2, p.k_over_k0[0], p.k_over_k0[1], p.k_over_k0[2]
         );
     }
+    let t = &summary.timings;
+    println!(
+        "time: specimen {:.1} s, consolidation {:.1} s ({} steps, {:.3e} particle-steps/s), shear {:.1} s ({} steps, {:.3e} particle-steps/s), permeability {:.1} s, output {:.1} s",
+        t.specimen.wall_seconds,
+        t.consolidation.wall_seconds,
+        t.consolidation.steps,
+        t.consolidation.particle_steps_per_second,
+        t.shear.wall_seconds,
+        t.shear.steps,
+        t.shear.particle_steps_per_second,
+        t.permeability.wall_seconds,
+        t.output.wall_seconds
+    );
     println!("results in {}", dir.display());
     Ok(())
 }
@@ -753,6 +862,7 @@ fn summarize(exp: &Experiment, world: &World, state: &RunState) -> RunSummary {
         permeability: state.perm.clone(),
         steps: world.step,
         wall_seconds: state.seconds,
+        timings: state.timings.clone(),
     }
 }
 

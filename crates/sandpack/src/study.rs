@@ -1,0 +1,828 @@
+//! `sandpack study`: a family of experiments that differ in a few keys, run one after another
+//! into one folder, with the comparison table and figures the thesis reports for its sweeps
+//! (chapter 3.3–3.4: confining pressure with its curbing factor, horizontal stress anisotropy,
+//! cohesion, grain-size distribution; Tables 3.4–3.10).
+//!
+//! A study file names a base experiment (a file, relative to the study file, or an inline
+//! `[base]` table) and what to vary:
+//!
+//! ```toml
+//! name = "confining-pressure"
+//! base = "thesis-cylinder-50psi.toml"
+//!
+//! # Keys listed in one sweep vary together (value i of every key makes case i) ...
+//! [[sweep]]
+//! labels = ["50psi", "200psi", "400psi"]
+//! set = { "consolidation.confining" = ["50 psi", "200 psi", "400 psi"], "rolling.crf" = [10, 15, 50] }
+//!
+//! # ... and several sweeps combine every case of one with every case of the next.
+//! # Single cases can be added by hand:
+//! [[case]]
+//! label = "400psi-no-curb"
+//! set = { "consolidation.confining" = "400 psi", "rolling.crf" = 0 }
+//! ```
+//!
+//! Keys are dotted paths into the experiment file; every case is checked as a whole
+//! experiment before anything runs, so a bad value is reported with its case and key and
+//! nothing is written. Each case is an ordinary results folder (`cases/<label>/`): a killed
+//! study continues where it stopped — finished cases are kept, a case with a checkpoint is
+//! resumed, one killed before its first checkpoint starts again.
+//!
+//! Per-case figures of merit in `study.csv` / `study.json`: peak deviatoric stress and the
+//! strain at peak, the mobilised friction angle sin φ = (σ1 − σ3)/(σ1 + σ3), the largest
+//! dilatancy angle from total strains sin ψ = −ε̇v/(2ε̇a − ε̇v) (triaxial compression,
+//! compression positive; Vermeer & de Borst 1984), the porosity change, micro-cracks and the
+//! final principal permeability ratios; and, when two or more confining pressures were run,
+//! the failure envelope of `sandpack envelope`.
+
+use crate::analyze::{EnvelopeArgs, envelope};
+use crate::run::{self, RunArgs, RunSummary};
+use anyhow::{Context, Result, bail};
+use sandpack_io::plot::{self, Axes, Series};
+use sandpack_lab::experiment::Experiment;
+use serde::Serialize;
+use std::collections::BTreeSet;
+use std::path::{Path, PathBuf};
+
+#[derive(clap::Args)]
+pub struct StudyArgs {
+    /// Study file (TOML): a base experiment and the keys to vary.
+    pub study: PathBuf,
+    /// Study folder (one results folder per case under `cases/`).
+    #[arg(long, default_value = "study")]
+    pub out: PathBuf,
+    /// Steps between checkpoints of each case.
+    #[arg(long, default_value_t = 20_000)]
+    pub checkpoint_every: u64,
+    /// Skip the permeability analyses.
+    #[arg(long)]
+    pub no_permeability: bool,
+    /// Check the study and write the cases' experiment files, run nothing.
+    #[arg(long)]
+    pub plan: bool,
+    /// Stop the running case after this many mechanical steps (leaving it resumable); the
+    /// study then stops too. 0 = run to the end.
+    #[arg(long, default_value_t = 0, hide = true)]
+    pub stop_after: u64,
+}
+
+/// One experiment of the study: its label, the keys it sets and the resolved experiment text.
+#[derive(Debug, Clone)]
+pub struct Case {
+    pub label: String,
+    pub set: Vec<(String, toml::Value)>,
+    /// Keys removed from the base (e.g. `specimen.distribution` when a case gives `bins`).
+    pub unset: Vec<String>,
+    pub text: String,
+}
+
+/// Study file → cases, each checked as a complete experiment. `dir` resolves a relative
+/// `base` path; `source` names the file in messages.
+pub fn plan(text: &str, dir: &Path, source: &str) -> Result<(String, Vec<Case>)> {
+    let mut root: toml::Table =
+        toml::from_str(text).with_context(|| format!("{source}: not a study file"))?;
+    for key in root.keys() {
+        if !["name", "base", "sweep", "case"].contains(&key.as_str()) {
+            bail!("{source}: unknown key '{key}' (allowed: name, base, sweep, case)");
+        }
+    }
+    let name = match root.remove("name") {
+        Some(toml::Value::String(s)) if !s.trim().is_empty() => s,
+        Some(v) => bail!("{source}: 'name' = {v} must be a non-empty string"),
+        None => bail!("{source}: missing 'name' (a string naming the study)"),
+    };
+    let base: toml::Table = match root.remove("base") {
+        Some(toml::Value::String(p)) => {
+            let path = dir.join(&p);
+            let t = std::fs::read_to_string(&path).with_context(|| {
+                format!("{source}: 'base' = \"{p}\": reading {}", path.display())
+            })?;
+            toml::from_str(&t).with_context(|| format!("{}: not TOML", path.display()))?
+        }
+        Some(toml::Value::Table(t)) => t,
+        Some(v) => bail!("{source}: 'base' = {v} must be a file name or a table"),
+        None => bail!("{source}: missing 'base' (an experiment file or an inline [base] table)"),
+    };
+
+    // Every sweep is a list of alternatives; the study is their product.
+    type Plan = (Vec<String>, Vec<(String, toml::Value)>, Vec<String>);
+    let mut cases: Vec<Plan> = vec![(vec![], vec![], vec![])];
+    let sweeps = match root.remove("sweep") {
+        None => vec![],
+        Some(toml::Value::Array(a)) => a,
+        Some(v) => bail!("{source}: 'sweep' = {v} must be an array of tables ([[sweep]])"),
+    };
+    for (i, sw) in sweeps.into_iter().enumerate() {
+        let alts = sweep_alternatives(sw, &format!("{source}: sweep {}", i + 1))?;
+        let mut next = Vec::with_capacity(cases.len() * alts.len());
+        for (labels, set, _) in &cases {
+            for (label, alt) in &alts {
+                let mut l = labels.clone();
+                l.push(label.clone());
+                let mut s = set.clone();
+                s.extend(alt.iter().cloned());
+                next.push((l, s, vec![]));
+            }
+        }
+        cases = next;
+    }
+    if cases.len() == 1 && cases[0].1.is_empty() {
+        cases.clear();
+    }
+    let extra = match root.remove("case") {
+        None => vec![],
+        Some(toml::Value::Array(a)) => a,
+        Some(v) => bail!("{source}: 'case' = {v} must be an array of tables ([[case]])"),
+    };
+    for (i, c) in extra.into_iter().enumerate() {
+        let what = format!("{source}: case {}", i + 1);
+        let toml::Value::Table(mut t) = c else {
+            bail!("{what}: must be a table with 'label' and 'set'");
+        };
+        let label = match t.remove("label") {
+            Some(toml::Value::String(s)) => s,
+            _ => bail!("{what}: needs 'label' (a string)"),
+        };
+        let set = match t.remove("set") {
+            Some(toml::Value::Table(s)) => s.into_iter().collect::<Vec<_>>(),
+            None => vec![],
+            _ => bail!("{what}: 'set' must be a table of dotted keys and values"),
+        };
+        let unset = match t.remove("unset") {
+            None => vec![],
+            Some(toml::Value::Array(a)) => a
+                .into_iter()
+                .map(|v| match v {
+                    toml::Value::String(k) => Ok(k),
+                    other => bail!("{what}: 'unset' holds {other}; keys are strings"),
+                })
+                .collect::<Result<Vec<_>>>()?,
+            Some(v) => bail!("{what}: 'unset' = {v} must be a list of dotted keys"),
+        };
+        if let Some(k) = t.keys().next() {
+            bail!("{what}: unknown key '{k}' (allowed: label, set, unset)");
+        }
+        if set.is_empty() && unset.is_empty() {
+            bail!("{what}: sets nothing");
+        }
+        cases.push((vec![label], set, unset));
+    }
+    if cases.is_empty() {
+        bail!("{source}: no cases (add a [[sweep]] or a [[case]])");
+    }
+
+    let mut seen = BTreeSet::new();
+    let mut out = Vec::with_capacity(cases.len());
+    for (labels, set, unset) in cases {
+        let label = labels.join("_");
+        check_label(&label, source)?;
+        if !seen.insert(label.clone()) {
+            bail!("{source}: two cases are labelled '{label}' (labels name folders)");
+        }
+        let mut exp = base.clone();
+        for key in &unset {
+            unset_path(&mut exp, key)
+                .with_context(|| format!("{source}: case '{label}', unset '{key}'"))?;
+        }
+        for (key, value) in &set {
+            set_path(&mut exp, key, value.clone())
+                .with_context(|| format!("{source}: case '{label}', key '{key}'"))?;
+        }
+        exp.insert(
+            "name".into(),
+            toml::Value::String(format!("{name}-{label}")),
+        );
+        let text = toml::to_string(&exp).context("writing a case's experiment")?;
+        let case = Case {
+            label,
+            set,
+            unset,
+            text,
+        };
+        Experiment::from_toml(&case.text)
+            .with_context(|| format!("{source}: case '{}' ({})", case.label, settings(&case)))?;
+        out.push(case);
+    }
+    Ok((name, out))
+}
+
+/// The alternatives of one `[[sweep]]`: value i of every key, labelled.
+fn sweep_alternatives(
+    sw: toml::Value,
+    what: &str,
+) -> Result<Vec<(String, Vec<(String, toml::Value)>)>> {
+    let toml::Value::Table(mut t) = sw else {
+        bail!("{what}: must be a table with 'set' (and optionally 'labels')");
+    };
+    let set = match t.remove("set") {
+        Some(toml::Value::Table(s)) if !s.is_empty() => s,
+        _ => bail!("{what}: needs 'set', a table of dotted keys each with a list of values"),
+    };
+    let labels = match t.remove("labels") {
+        None => None,
+        Some(toml::Value::Array(a)) => Some(
+            a.into_iter()
+                .map(|v| match v {
+                    toml::Value::String(s) => Ok(s),
+                    other => bail!("{what}: 'labels' holds {other}; labels are strings"),
+                })
+                .collect::<Result<Vec<_>>>()?,
+        ),
+        Some(v) => bail!("{what}: 'labels' = {v} must be a list of strings"),
+    };
+    if let Some(k) = t.keys().next() {
+        bail!("{what}: unknown key '{k}' (allowed: set, labels)");
+    }
+    let mut n = None;
+    let mut columns = Vec::new();
+    for (key, v) in set {
+        let toml::Value::Array(values) = v else {
+            bail!("{what}: '{key}' = {v} must be a list of values (one per case)");
+        };
+        match n {
+            None => n = Some(values.len()),
+            Some(m) if m != values.len() => bail!(
+                "{what}: '{key}' has {} values, the other keys {m}; keys of one sweep vary \
+                 together, so their lists must be equally long",
+                values.len()
+            ),
+            _ => {}
+        }
+        columns.push((key, values));
+    }
+    let n = n.unwrap_or(0);
+    if n == 0 {
+        bail!("{what}: the value lists are empty");
+    }
+    if let Some(l) = &labels
+        && l.len() != n
+    {
+        bail!("{what}: {} labels for {n} cases", l.len());
+    }
+    Ok((0..n)
+        .map(|i| {
+            let set: Vec<(String, toml::Value)> = columns
+                .iter()
+                .map(|(k, vs)| (k.clone(), vs[i].clone()))
+                .collect();
+            let label = match &labels {
+                Some(l) => l[i].clone(),
+                None => default_label(&set),
+            };
+            (label, set)
+        })
+        .collect())
+}
+
+/// `consolidation.confining = "50 psi"` → `confining-50psi`.
+fn default_label(set: &[(String, toml::Value)]) -> String {
+    set.iter()
+        .map(|(k, v)| {
+            let key = k.rsplit('.').next().unwrap_or(k);
+            let value = match v {
+                toml::Value::String(s) => s.clone(),
+                other => other.to_string(),
+            };
+            let value: String = value
+                .chars()
+                .filter(|c| !c.is_whitespace())
+                .map(|c| {
+                    if c.is_ascii_alphanumeric() || c == '.' {
+                        c
+                    } else {
+                        '-'
+                    }
+                })
+                .collect();
+            format!("{key}-{value}")
+        })
+        .collect::<Vec<_>>()
+        .join("_")
+}
+
+fn check_label(label: &str, source: &str) -> Result<()> {
+    let ok = !label.is_empty()
+        && label != "."
+        && label != ".."
+        && label
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || "-_.".contains(c));
+    if !ok {
+        bail!(
+            "{source}: case label '{label}' is not a folder name (allowed: letters, digits, \
+             '-', '_', '.')"
+        );
+    }
+    Ok(())
+}
+
+/// Sets `a.b.c` in a TOML table, creating the tables on the way.
+fn set_path(table: &mut toml::Table, key: &str, value: toml::Value) -> Result<()> {
+    let parts: Vec<&str> = key.split('.').collect();
+    if parts.iter().any(|p| p.is_empty()) {
+        bail!("not a dotted key path");
+    }
+    let mut t = table;
+    for (i, p) in parts[..parts.len() - 1].iter().enumerate() {
+        let entry = t
+            .entry(p.to_string())
+            .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        t = match entry {
+            toml::Value::Table(inner) => inner,
+            other => bail!(
+                "'{}' is {other} in the base experiment, not a table",
+                parts[..=i].join(".")
+            ),
+        };
+    }
+    t.insert(parts[parts.len() - 1].to_string(), value);
+    Ok(())
+}
+
+/// Removes `a.b.c` from a TOML table; the key must be there.
+fn unset_path(table: &mut toml::Table, key: &str) -> Result<()> {
+    let parts: Vec<&str> = key.split('.').collect();
+    let mut t = table;
+    for p in &parts[..parts.len() - 1] {
+        t = match t.get_mut(*p) {
+            Some(toml::Value::Table(inner)) => inner,
+            _ => bail!("the base experiment has no table '{p}'"),
+        };
+    }
+    if t.remove(parts[parts.len() - 1]).is_none() {
+        bail!("the base experiment has no such key");
+    }
+    Ok(())
+}
+
+/// One row of `study.csv`.
+#[derive(Debug, Serialize)]
+pub struct StudyRow {
+    pub label: String,
+    /// The keys this case sets, `key = value; …`.
+    pub settings: String,
+    pub particles: usize,
+    pub sigma_xx_pa: f64,
+    pub sigma_yy_pa: f64,
+    pub peak_deviatoric_pa: f64,
+    pub axial_strain_at_peak: f64,
+    pub final_deviatoric_pa: f64,
+    /// Mobilised friction angle at peak, degrees.
+    pub peak_friction_angle_deg: f64,
+    /// Largest dilatancy angle from total strains over any 1 % of axial strain, degrees.
+    pub max_dilatancy_angle_deg: f64,
+    pub max_dilation: f64,
+    pub final_volumetric_strain: f64,
+    pub initial_porosity: f64,
+    pub final_porosity: f64,
+    pub porosity_ratio: f64,
+    pub cracks_tensile: u64,
+    pub cracks_shear: u64,
+    /// Principal K/K0 at the last permeability snapshot (largest first); NaN without one.
+    pub k1_over_k0: f64,
+    pub k2_over_k0: f64,
+    pub k3_over_k0: f64,
+    pub wall_seconds: f64,
+}
+
+#[derive(Serialize)]
+struct StudyFile<'a> {
+    name: &'a str,
+    cases: &'a [StudyRow],
+    envelope: Option<String>,
+    envelope_error: Option<String>,
+}
+
+pub fn study(args: &StudyArgs) -> Result<()> {
+    let source = args.study.display().to_string();
+    let text = std::fs::read_to_string(&args.study).with_context(|| format!("reading {source}"))?;
+    let dir = args.study.parent().unwrap_or(Path::new("."));
+    let (name, cases) = plan(&text, dir, &source)?;
+    anyhow::ensure!(args.checkpoint_every > 0, "--checkpoint-every must be ≥ 1");
+
+    let stored = args.out.join("study.toml");
+    if stored.exists() {
+        let old = std::fs::read_to_string(&stored)
+            .with_context(|| format!("reading {}", stored.display()))?;
+        if old != text {
+            bail!(
+                "{} holds another study (its study.toml differs from {source}); choose \
+                 another --out",
+                args.out.display()
+            );
+        }
+        println!("continuing study {name} in {}", args.out.display());
+    } else if args.out.exists()
+        && std::fs::read_dir(&args.out)
+            .with_context(|| format!("reading {}", args.out.display()))?
+            .next()
+            .is_some()
+    {
+        bail!(
+            "{} exists and is not a study folder; choose another --out",
+            args.out.display()
+        );
+    }
+    let exp_dir = args.out.join("experiments");
+    std::fs::create_dir_all(&exp_dir).with_context(|| format!("creating {}", exp_dir.display()))?;
+    for c in &cases {
+        sandpack_io::atomic_write(exp_dir.join(format!("{}.toml", c.label)), c.text.as_bytes())?;
+    }
+    sandpack_io::atomic_write(&stored, text.as_bytes())?;
+    println!("study {name}: {} cases", cases.len());
+    for c in &cases {
+        let settings = settings(c);
+        println!("  {:<24} {settings}", c.label);
+    }
+    if args.plan {
+        println!("plan written to {}", exp_dir.display());
+        return Ok(());
+    }
+
+    let case_dir = args.out.join("cases");
+    std::fs::create_dir_all(&case_dir)
+        .with_context(|| format!("creating {}", case_dir.display()))?;
+    for (i, c) in cases.iter().enumerate() {
+        let folder = case_dir.join(&c.label);
+        println!("[{}/{}] {}", i + 1, cases.len(), c.label);
+        if folder.join("summary.json").is_file() {
+            println!("  finished earlier; kept");
+            continue;
+        }
+        if folder.join("checkpoint").join("state.bin").is_file() {
+            run::resume(&run::ResumeArgs {
+                folder: folder.clone(),
+                stop_after: args.stop_after,
+            })
+            .with_context(|| format!("case '{}'", c.label))?;
+        } else {
+            run::run(&RunArgs {
+                experiment: Some(exp_dir.join(format!("{}.toml", c.label))),
+                out: folder.clone(),
+                // Only a case killed before its first checkpoint gets here with a folder.
+                force: folder.exists(),
+                checkpoint_every: args.checkpoint_every,
+                stop_after: args.stop_after,
+                no_permeability: args.no_permeability,
+            })
+            .with_context(|| format!("case '{}'", c.label))?;
+        }
+        if !folder.join("summary.json").is_file() {
+            println!(
+                "study stopped in case '{}'; continue with the same `sandpack study` command",
+                c.label
+            );
+            return Ok(());
+        }
+    }
+
+    let mut rows = Vec::with_capacity(cases.len());
+    let mut curves = Vec::with_capacity(cases.len());
+    for c in &cases {
+        let folder = case_dir.join(&c.label);
+        let s = read_summary(&folder)?;
+        let h = read_shear_history(&folder.join("history.csv"))?;
+        rows.push(row(c, &s, &h));
+        curves.push((c.label.clone(), h));
+    }
+    sandpack_io::table::write_csv_records(args.out.join("study.csv"), &rows)?;
+    figures(&args.out.join("figures"), &curves)?;
+
+    let sigma3: BTreeSet<u64> = rows
+        .iter()
+        .map(|r| r.sigma_xx_pa.min(r.sigma_yy_pa).to_bits())
+        .collect();
+    let (env, env_err) = if sigma3.len() >= 2 {
+        let out = args.out.join("envelope");
+        match envelope(&EnvelopeArgs {
+            folders: cases.iter().map(|c| case_dir.join(&c.label)).collect(),
+            out: out.clone(),
+        }) {
+            Ok(()) => (Some("envelope/envelope.json".to_string()), None),
+            Err(e) => (None, Some(format!("{e:#}"))),
+        }
+    } else {
+        (
+            None,
+            Some("one confining pressure: no envelope to fit".to_string()),
+        )
+    };
+    sandpack_io::table::write_json(
+        args.out.join("study.json"),
+        &StudyFile {
+            name: &name,
+            cases: &rows,
+            envelope: env,
+            envelope_error: env_err,
+        },
+    )?;
+    println!(
+        "\n{:<24} {:>12} {:>9} {:>7} {:>7} {:>9} {:>8}",
+        "case", "peak q [Pa]", "εa peak", "φ [°]", "ψ [°]", "εv max", "K1/K0"
+    );
+    for r in &rows {
+        println!(
+            "{:<24} {:>12.4e} {:>9.4} {:>7.1} {:>7.1} {:>+9.4} {:>8.3}",
+            r.label,
+            r.peak_deviatoric_pa,
+            r.axial_strain_at_peak,
+            r.peak_friction_angle_deg,
+            r.max_dilatancy_angle_deg,
+            r.max_dilation,
+            r.k1_over_k0
+        );
+    }
+    println!("study results in {}", args.out.display());
+    Ok(())
+}
+
+fn settings(c: &Case) -> String {
+    c.unset
+        .iter()
+        .map(|k| format!("{k} unset"))
+        .chain(c.set.iter().map(|(k, v)| format!("{k} = {v}")))
+        .collect::<Vec<_>>()
+        .join("; ")
+}
+
+fn read_summary(folder: &Path) -> Result<RunSummary> {
+    let p = folder.join("summary.json");
+    let t = std::fs::read_to_string(&p).with_context(|| format!("reading {}", p.display()))?;
+    serde_json::from_str(&t).with_context(|| format!("{}: not a run summary", p.display()))
+}
+
+/// Shear-stage history: (axial strain, deviatoric stress, volumetric strain).
+fn read_shear_history(path: &Path) -> Result<Vec<(f64, f64, f64)>> {
+    let mut r =
+        csv::Reader::from_path(path).with_context(|| format!("reading {}", path.display()))?;
+    let headers = r
+        .headers()
+        .with_context(|| format!("{}: no header", path.display()))?
+        .clone();
+    let col = |name: &str| {
+        headers
+            .iter()
+            .position(|h| h == name)
+            .with_context(|| format!("{}: no column '{name}'", path.display()))
+    };
+    let (stage, ea, q, ev) = (
+        col("stage")?,
+        col("axial_strain")?,
+        col("deviatoric_stress")?,
+        col("volumetric_strain")?,
+    );
+    let mut out = Vec::new();
+    for (line, rec) in r.records().enumerate() {
+        let rec = rec.with_context(|| format!("{}: row {}", path.display(), line + 2))?;
+        if rec.get(stage) == Some("consolidation") {
+            continue;
+        }
+        let num = |i: usize| -> Result<f64> {
+            rec.get(i)
+                .and_then(|s| s.parse().ok())
+                .with_context(|| format!("{}: row {}: not a number", path.display(), line + 2))
+        };
+        out.push((num(ea)?, num(q)?, num(ev)?));
+    }
+    Ok(out)
+}
+
+/// Largest dilatancy angle (degrees) from the steepest dilation over any window of
+/// `window` axial strain, by a least-squares slope dεv/dεa.
+pub fn max_dilatancy_angle(h: &[(f64, f64, f64)], window: f64) -> f64 {
+    let mut best = f64::NAN;
+    let mut j = 0;
+    for i in 0..h.len() {
+        while j < h.len() && h[j].0 - h[i].0 < window {
+            j += 1;
+        }
+        if j >= h.len() {
+            break;
+        }
+        let pts = &h[i..=j];
+        let n = pts.len() as f64;
+        let mx = pts.iter().map(|p| p.0).sum::<f64>() / n;
+        let my = pts.iter().map(|p| p.2).sum::<f64>() / n;
+        let sxx: f64 = pts.iter().map(|p| (p.0 - mx).powi(2)).sum();
+        if sxx <= 0.0 {
+            continue;
+        }
+        let sxy: f64 = pts.iter().map(|p| (p.0 - mx) * (p.2 - my)).sum();
+        let rate = sxy / sxx;
+        let psi = (-rate / (2.0 - rate)).clamp(-1.0, 1.0).asin().to_degrees();
+        if best.is_nan() || psi > best {
+            best = psi;
+        }
+    }
+    best
+}
+
+fn row(c: &Case, s: &RunSummary, h: &[(f64, f64, f64)]) -> StudyRow {
+    let s1 = s.peak_axial_stress_pa;
+    let s3 = s.confining_pa;
+    let k = s
+        .permeability
+        .last()
+        .filter(|p| p.axial_strain > 0.0)
+        .map_or([f64::NAN; 3], |p| p.k_over_k0);
+    StudyRow {
+        label: c.label.clone(),
+        settings: settings(c),
+        particles: s.particles,
+        sigma_xx_pa: s.sigma_xx_pa,
+        sigma_yy_pa: s.sigma_yy_pa,
+        peak_deviatoric_pa: s.peak_deviatoric_pa,
+        axial_strain_at_peak: s.axial_strain_at_peak,
+        final_deviatoric_pa: s.final_deviatoric_pa,
+        peak_friction_angle_deg: ((s1 - s3) / (s1 + s3)).asin().to_degrees(),
+        max_dilatancy_angle_deg: max_dilatancy_angle(h, 0.01),
+        max_dilation: s.max_dilation,
+        final_volumetric_strain: s.final_volumetric_strain,
+        initial_porosity: s.initial_porosity,
+        final_porosity: s.final_porosity,
+        porosity_ratio: s.porosity_ratio,
+        cracks_tensile: s.cracks_tensile,
+        cracks_shear: s.cracks_shear,
+        k1_over_k0: k[0],
+        k2_over_k0: k[1],
+        k3_over_k0: k[2],
+        wall_seconds: s.wall_seconds,
+    }
+}
+
+fn figures(dir: &Path, curves: &[(String, Vec<(f64, f64, f64)>)]) -> Result<()> {
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    let series = |f: &dyn Fn(&(f64, f64, f64)) -> f64| -> Vec<Series> {
+        curves
+            .iter()
+            .map(|(l, h)| Series::new(l.clone(), h.iter().map(|p| (100.0 * p.0, f(p))).collect()))
+            .collect()
+    };
+    plot::line_chart(
+        dir.join("deviatoric_stress"),
+        &Axes::new(
+            "Deviatoric stress",
+            "axial strain [%]",
+            "q = σzz − σlateral [kPa]",
+        ),
+        &series(&|p| p.1 / 1e3),
+        false,
+    )?;
+    plot::line_chart(
+        dir.join("volumetric_strain"),
+        &Axes::new(
+            "Volumetric strain (compression positive)",
+            "axial strain [%]",
+            "volumetric strain [%]",
+        ),
+        &series(&|p| 100.0 * p.2),
+        false,
+    )?;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const BASE: &str = r#"
+name = "b"
+procedure = "triaxial"
+[specimen]
+geometry = { shape = "cylinder", diameter = "2.5 mm", height = "3.75 mm" }
+porosity = 0.40
+distribution = "medium-ottawa"
+seed = 3
+[material]
+contact = "linear"
+kn = "1 MN/m"
+ks = "1 MN/m"
+density = "2650 kg/m3"
+friction = 0.75
+wall_friction = 0.25
+local_damping = 0.7
+[consolidation]
+confining = "50 psi"
+increment = "50 kPa"
+increment_steps = 200
+tolerance = "5 %"
+unbalanced_force = 0.05
+[shear]
+rate = "0.1 m/s"
+axial_strain = "1 %"
+"#;
+
+    fn study_with(body: &str) -> Result<(String, Vec<Case>)> {
+        let mut base = String::from("[base]\n");
+        // Re-root the base experiment under [base] (its tables become base.*).
+        for line in BASE.lines() {
+            if let Some(t) = line.strip_prefix('[') {
+                base.push_str(&format!("[base.{t}\n"));
+            } else {
+                base.push_str(line);
+                base.push('\n');
+            }
+        }
+        plan(
+            &format!("name = \"s\"\n{body}\n{base}"),
+            Path::new("."),
+            "s.toml",
+        )
+    }
+
+    #[test]
+    fn keys_of_one_sweep_vary_together_and_sweeps_multiply() {
+        let (_, cases) = study_with(
+            r#"
+[[sweep]]
+set = { "consolidation.confining" = ["50 psi", "200 psi"], "material.friction" = [0.5, 0.75] }
+[[sweep]]
+labels = ["a", "b", "c"]
+set = { "specimen.seed" = [1, 2, 3] }
+[[case]]
+label = "extra"
+set = { "specimen.geometry.diameter" = "3 mm" }
+[[case]]
+label = "uniform"
+unset = ["specimen.distribution"]
+set = { "specimen.bins" = [{ diameter = "300 um", mass_fraction = 1.0 }] }
+"#,
+        )
+        .unwrap();
+        let labels: Vec<&str> = cases.iter().map(|c| c.label.as_str()).collect();
+        assert_eq!(labels.len(), 8);
+        assert_eq!(labels[0], "confining-50psi_friction-0.5_a");
+        assert_eq!(labels[5], "confining-200psi_friction-0.75_c");
+        assert_eq!(labels[6], "extra");
+        let e = Experiment::from_toml(&cases[5].text).unwrap();
+        assert!((e.procedure.consolidation.target.xx - 200.0 * 6894.757).abs() < 1.0);
+        assert_eq!(e.specimen.seed, 3);
+        assert!(cases[6].text.contains("3 mm"));
+        assert!(cases[6].text.contains("s-extra"));
+        let u = Experiment::from_toml(&cases[7].text).unwrap();
+        assert_eq!(u.specimen.bins, vec![(300e-6, 1.0)]);
+    }
+
+    #[test]
+    fn bad_studies_name_the_case_and_key() {
+        let e = study_with(
+            r#"[[sweep]]
+set = { "consolidation.confining" = ["50 psi", "50 psu"] }"#,
+        )
+        .unwrap_err();
+        let m = format!("{e:#}");
+        assert!(m.contains("confining-50psu") && m.contains("psu"), "{m}");
+        let e = study_with(
+            r#"[[sweep]]
+set = { "consolidation.confining" = ["50 psi"], "rolling.crf" = [1, 2] }"#,
+        )
+        .unwrap_err();
+        assert!(format!("{e:#}").contains("equally long"), "{e:#}");
+        let e = study_with(
+            r#"[[sweep]]
+set = { "procedure.kind" = ["x"] }"#,
+        )
+        .unwrap_err();
+        assert!(format!("{e:#}").contains("not a table"), "{e:#}");
+        let e = study_with(
+            r#"[[case]]
+label = "../x"
+set = { "specimen.seed" = 2 }"#,
+        )
+        .unwrap_err();
+        assert!(format!("{e:#}").contains("not a folder name"), "{e:#}");
+        let e = study_with("").unwrap_err();
+        assert!(format!("{e:#}").contains("no cases"), "{e:#}");
+    }
+
+    #[test]
+    fn shipped_studies_plan() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/studies");
+        let mut n = 0;
+        for entry in std::fs::read_dir(&dir).unwrap() {
+            let path = entry.unwrap().path();
+            let text = std::fs::read_to_string(&path).unwrap();
+            let (_, cases) = plan(&text, &dir, &path.display().to_string())
+                .unwrap_or_else(|e| panic!("{}: {e:#}", path.display()));
+            assert!(cases.len() >= 2, "{}", path.display());
+            n += 1;
+        }
+        assert!(n >= 3, "expected the shipped studies, found {n}");
+    }
+
+    #[test]
+    fn dilatancy_angle_of_a_constant_rate() {
+        // εv = −0.5 εa after 2 %: sin ψ = 0.5 / 2.5 = 0.2.
+        let h: Vec<(f64, f64, f64)> = (0..=100)
+            .map(|i| {
+                let ea = i as f64 * 1e-3;
+                (ea, 0.0, if ea < 0.02 { 0.0 } else { -0.5 * (ea - 0.02) })
+            })
+            .collect();
+        let psi = max_dilatancy_angle(&h, 0.01);
+        assert!((psi - 0.2f64.asin().to_degrees()).abs() < 1e-9, "{psi}");
+        // Isochoric shearing has zero dilatancy.
+        let flat: Vec<_> = (0..50).map(|i| (i as f64 * 1e-3, 0.0, 0.0)).collect();
+        assert_eq!(max_dilatancy_angle(&flat, 0.01), 0.0);
+    }
+}
