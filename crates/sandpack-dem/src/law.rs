@@ -184,11 +184,16 @@ pub fn normal_stiffness(law: &PairLaw, delta: f64, r_eff: f64) -> Normal {
             // §2.1: R~ = 2R* for balls, R for a wall, whose overlap is scaled.
             let r_t = r_tilde_factor * r_eff;
             let u = overlap_factor * delta;
-            let c = 2.0 * g * (2.0 * r_t).sqrt() / (3.0 * (1.0 - nu));
+            let s2r = (2.0 * r_t).sqrt();
+            let c = 2.0 * g * s2r / (3.0 * (1.0 - nu));
             let su = u.sqrt();
             let f = c * u * su;
             let kn = 1.5 * c * su * overlap_factor;
-            let ks = 2.0 * (g * g * 3.0 * (1.0 - nu) * r_t).cbrt() / (2.0 - nu) * f.cbrt();
+            // PFC writes k_s = 2 (G² 3(1−ν) R~)^⅓ / (2−ν) · |F_n|^⅓. With the elastic
+            // |F_n| = c U^1.5 the cube root is exact: (G² 3(1−ν) R~ · c U^1.5)^⅓ = G √(2R~U),
+            // so k_s = 2G √(2R~) √U / (2−ν). Same value, no cube roots: the two `cbrt`
+            // calls were 16 % of a Hertz laboratory run's profile.
+            let ks = 2.0 * g * s2r * su / (2.0 - nu);
             Normal {
                 force: f,
                 kn,
@@ -429,6 +434,42 @@ mod tests {
         let fw = normal_stiffness(&w.law, d, r).force;
         let expect = 8.0 / 3.0 * g / (1.0 - nu) * r.sqrt() * d.powf(1.5);
         assert!((fw / expect - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn simplified_hertz_shear_stiffness_is_pfcs_cube_root_formula() {
+        // PFC 4.0 manual: k_s = 2 (G² 3(1−ν) R~)^⅓ / (2−ν) |F_n|^⅓, R~ = 2R* for balls, R for a
+        // wall (whose overlap is doubled). The law evaluates it without cube roots.
+        for &(g, nu) in &[(30e9, 0.064), (1e6, 0.3), (70e9, 0.45)] {
+            for &(wall, r, d) in &[
+                (false, 105e-6, 1e-9),
+                (false, 0.5e-3, 2e-7),
+                (true, 250e-6, 3e-8),
+                (true, 1e-3, 1e-5),
+            ] {
+                let law = ContactLaw::SimplifiedHertzMindlin {
+                    wall_overlap_factor: 2.0,
+                };
+                let other = if wall { hz(1.0, 0.0) } else { hz(g, nu) };
+                let c = pair_const(
+                    &law,
+                    &ViscousDamping::None,
+                    &hz(g, nu),
+                    &other,
+                    1.0,
+                    1.0,
+                    wall,
+                );
+                let n = normal_stiffness(&c.law, d, r);
+                let r_t = if wall { r } else { 2.0 * r };
+                let expect =
+                    2.0 * (g * g * 3.0 * (1.0 - nu) * r_t).cbrt() / (2.0 - nu) * n.force.cbrt();
+                assert!(
+                    (n.ks / expect - 1.0).abs() < 1e-13,
+                    "{g} {nu} {wall} {r} {d}"
+                );
+            }
+        }
     }
 
     #[test]
