@@ -66,6 +66,12 @@ pub struct StudyArgs {
     pub stop_after: u64,
 }
 
+/// Dotted keys and the values a case gives them.
+type Settings = Vec<(String, toml::Value)>;
+
+/// Shear-stage history of a case: (axial strain, deviatoric stress Pa, volumetric strain).
+type Curve = Vec<(f64, f64, f64)>;
+
 /// One experiment of the study: its label, the keys it sets and the resolved experiment text.
 #[derive(Debug, Clone)]
 pub struct Case {
@@ -207,10 +213,7 @@ pub fn plan(text: &str, dir: &Path, source: &str) -> Result<(String, Vec<Case>)>
 }
 
 /// The alternatives of one `[[sweep]]`: value i of every key, labelled.
-fn sweep_alternatives(
-    sw: toml::Value,
-    what: &str,
-) -> Result<Vec<(String, Vec<(String, toml::Value)>)>> {
+fn sweep_alternatives(sw: toml::Value, what: &str) -> Result<Vec<(String, Settings)>> {
     let toml::Value::Table(mut t) = sw else {
         bail!("{what}: must be a table with 'set' (and optionally 'labels')");
     };
@@ -261,7 +264,7 @@ fn sweep_alternatives(
     }
     Ok((0..n)
         .map(|i| {
-            let set: Vec<(String, toml::Value)> = columns
+            let set: Settings = columns
                 .iter()
                 .map(|(k, vs)| (k.clone(), vs[i].clone()))
                 .collect();
@@ -552,7 +555,7 @@ fn read_summary(folder: &Path) -> Result<RunSummary> {
 }
 
 /// Shear-stage history: (axial strain, deviatoric stress, volumetric strain).
-fn read_shear_history(path: &Path) -> Result<Vec<(f64, f64, f64)>> {
+fn read_shear_history(path: &Path) -> Result<Curve> {
     let mut r =
         csv::Reader::from_path(path).with_context(|| format!("reading {}", path.display()))?;
     let headers = r
@@ -650,7 +653,7 @@ fn row(c: &Case, s: &RunSummary, h: &[(f64, f64, f64)]) -> StudyRow {
     }
 }
 
-fn figures(dir: &Path, curves: &[(String, Vec<(f64, f64, f64)>)]) -> Result<()> {
+fn figures(dir: &Path, curves: &[(String, Curve)]) -> Result<()> {
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     let series = |f: &dyn Fn(&(f64, f64, f64)) -> f64| -> Vec<Series> {
         curves
