@@ -238,14 +238,22 @@ pub fn run(args: &RunArgs) -> Result<()> {
 pub fn resume(args: &ResumeArgs) -> Result<()> {
     let path = args.folder.join("checkpoint").join("state.bin");
     let bytes = sandpack_io::read_checkpoint(&path)?;
-    let state: RunState = postcard::from_bytes(&bytes)
+    // The version leads the encoding, so an older layout is named before it fails to decode.
+    #[derive(Deserialize)]
+    struct Version {
+        version: u32,
+    }
+    let (v, _) = postcard::take_from_bytes::<Version>(&bytes)
         .with_context(|| format!("{}: not a sandpack run state", path.display()))?;
     anyhow::ensure!(
-        state.version == STATE_VERSION,
-        "{}: run-state version {} (this sandpack reads {STATE_VERSION})",
+        v.version == STATE_VERSION,
+        "{}: run-state version {} (this sandpack reads {STATE_VERSION}); rerun the experiment \
+         with this version or resume it with the sandpack that wrote it",
         path.display(),
-        state.version
+        v.version
     );
+    let state: RunState = postcard::from_bytes(&bytes)
+        .with_context(|| format!("{}: not a sandpack run state", path.display()))?;
     let exp = Experiment::from_toml(&state.experiment_text)
         .with_context(|| format!("experiment stored in {}", path.display()))?;
     let mut world = World::from_checkpoint(&state.world)

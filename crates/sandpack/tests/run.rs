@@ -212,3 +212,16 @@ fn an_occupied_results_folder_is_not_overwritten() {
     );
     let _ = std::fs::remove_dir_all(Path::new(&dir));
 }
+
+#[test]
+fn a_checkpoint_of_another_layout_is_named_not_misread() {
+    let dir = tmp("version");
+    std::fs::create_dir_all(dir.join("checkpoint")).unwrap();
+    // A run state of layout version 1 (the version is the leading varint of the encoding).
+    sandpack_io::write_checkpoint(dir.join("checkpoint/state.bin"), &[1, 0, 0, 0]).unwrap();
+    let out = sandpack(&["resume", dir.to_str().unwrap()]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("run-state version 1"), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
