@@ -102,7 +102,6 @@ struct RunState {
     /// K0 of the consolidated reference (isotropic sphere fit), m².
     k0: Option<f64>,
     bonds_installed: bool,
-    initial_porosity: Option<f64>,
     seconds: f64,
     timings: Timings,
 }
@@ -221,7 +220,6 @@ pub fn run(args: &RunArgs) -> Result<()> {
         perm: Vec::new(),
         k0: None,
         bonds_installed: false,
-        initial_porosity: None,
         seconds: t0.elapsed().as_secs_f64(),
         timings,
     };
@@ -660,7 +658,6 @@ fn drive(
                     let (entry, report) = permeability(dir, exp, "consolidated", &snap, None)?;
                     watch.add_to(&mut state.timings.permeability, 0, n);
                     state.k0 = Some(report.sphere.k_iso);
-                    state.initial_porosity = Some(entry.porosity);
                     state.perm.push(entry);
                 }
                 if let Some(b) = exp.bonds
@@ -827,10 +824,15 @@ fn summarize(exp: &Experiment, world: &World, state: &RunState) -> RunSummary {
         sandpack_pack::CrackMode::Tensile => (a + 1, b),
         sandpack_pack::CrackMode::Shear => (a, b + 1),
     });
+    // Both ends from the history (widths method), so the ratio compares like with like
+    // whether or not the permeability analyses ran; the reference is the consolidated state.
     let initial = state
-        .initial_porosity
-        .or_else(|| shear.first().map(|r| r.porosity))
-        .unwrap_or(f64::NAN);
+        .rows
+        .iter()
+        .rev()
+        .find(|r| r.stage == sandpack_lab::history::StageName::Consolidation)
+        .or(shear.first().copied())
+        .map_or(f64::NAN, |r| r.porosity);
     let final_porosity = last.map_or(f64::NAN, |r| r.porosity);
     let confining = match exp.procedure.kind {
         ProcedureKind::Oedometer => last.map_or(f64::NAN, |r| r.sigma_xx_boundary),

@@ -139,6 +139,22 @@ fn run_and_resume_give_the_same_history() {
         "σzz at the end of consolidation {consolidated} vs {target}"
     );
 
+    // The summary's porosities are the history's: the consolidated reference and the end.
+    let phi = column(&hist, "porosity");
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(full.join("summary.json")).unwrap()).unwrap();
+    let (phi0, phi1) = (
+        summary["initial_porosity"].as_f64().unwrap(),
+        summary["final_porosity"].as_f64().unwrap(),
+    );
+    assert_eq!(
+        phi0,
+        phi[k - 1].1,
+        "initial porosity is the consolidated row's"
+    );
+    assert_eq!(phi1, phi.last().unwrap().1);
+    assert!((summary["porosity_ratio"].as_f64().unwrap() - phi1 / phi0).abs() < 1e-15);
+
     // Stop after 2,000 steps (mid-consolidation or early shear), resume, stop again, resume.
     let p = part.to_str().unwrap();
     ok(&sandpack(&[
