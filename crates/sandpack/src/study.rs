@@ -154,17 +154,7 @@ pub fn plan(text: &str, dir: &Path, source: &str) -> Result<(String, Vec<Case>)>
             None => vec![],
             _ => bail!("{what}: 'set' must be a table of dotted keys and values"),
         };
-        let unset = match t.remove("unset") {
-            None => vec![],
-            Some(toml::Value::Array(a)) => a
-                .into_iter()
-                .map(|v| match v {
-                    toml::Value::String(k) => Ok(k),
-                    other => bail!("{what}: 'unset' holds {other}; keys are strings"),
-                })
-                .collect::<Result<Vec<_>>>()?,
-            Some(v) => bail!("{what}: 'unset' = {v} must be a list of dotted keys"),
-        };
+        let unset = string_list(t.remove("unset"), &what, "unset")?.unwrap_or_default();
         if let Some(k) = t.keys().next() {
             bail!("{what}: unknown key '{k}' (allowed: label, set, unset)");
         }
@@ -221,18 +211,7 @@ fn sweep_alternatives(sw: toml::Value, what: &str) -> Result<Vec<(String, Settin
         Some(toml::Value::Table(s)) if !s.is_empty() => s,
         _ => bail!("{what}: needs 'set', a table of dotted keys each with a list of values"),
     };
-    let labels = match t.remove("labels") {
-        None => None,
-        Some(toml::Value::Array(a)) => Some(
-            a.into_iter()
-                .map(|v| match v {
-                    toml::Value::String(s) => Ok(s),
-                    other => bail!("{what}: 'labels' holds {other}; labels are strings"),
-                })
-                .collect::<Result<Vec<_>>>()?,
-        ),
-        Some(v) => bail!("{what}: 'labels' = {v} must be a list of strings"),
-    };
+    let labels = string_list(t.remove("labels"), what, "labels")?;
     if let Some(k) = t.keys().next() {
         bail!("{what}: unknown key '{k}' (allowed: set, labels)");
     }
@@ -275,6 +254,22 @@ fn sweep_alternatives(sw: toml::Value, what: &str) -> Result<Vec<(String, Settin
             (label, set)
         })
         .collect())
+}
+
+/// An optional list of strings (`labels`, `unset`).
+fn string_list(v: Option<toml::Value>, what: &str, key: &str) -> Result<Option<Vec<String>>> {
+    match v {
+        None => Ok(None),
+        Some(toml::Value::Array(a)) => a
+            .into_iter()
+            .map(|v| match v {
+                toml::Value::String(s) => Ok(s),
+                other => bail!("{what}: '{key}' holds {other}; it is a list of strings"),
+            })
+            .collect::<Result<Vec<_>>>()
+            .map(Some),
+        Some(v) => bail!("{what}: '{key}' = {v} must be a list of strings"),
+    }
 }
 
 /// `consolidation.confining = "50 psi"` → `confining-50psi`.
@@ -688,32 +683,8 @@ fn figures(dir: &Path, curves: &[(String, Curve)]) -> Result<()> {
 mod tests {
     use super::*;
 
-    const BASE: &str = r#"
-name = "b"
-procedure = "triaxial"
-[specimen]
-geometry = { shape = "cylinder", diameter = "2.5 mm", height = "3.75 mm" }
-porosity = 0.40
-distribution = "medium-ottawa"
-seed = 3
-[material]
-contact = "linear"
-kn = "1 MN/m"
-ks = "1 MN/m"
-density = "2650 kg/m3"
-friction = 0.75
-wall_friction = 0.25
-local_damping = 0.7
-[consolidation]
-confining = "50 psi"
-increment = "50 kPa"
-increment_steps = 200
-tolerance = "5 %"
-unbalanced_force = 0.05
-[shear]
-rate = "0.1 m/s"
-axial_strain = "1 %"
-"#;
+    /// The tiny experiment the binary's end-to-end tests run.
+    const BASE: &str = include_str!("../tests/data/tiny.toml");
 
     fn study_with(body: &str) -> Result<(String, Vec<Case>)> {
         let mut base = String::from("[base]\n");

@@ -25,25 +25,18 @@
 //!   non-zero exit and a message that names the folder or file and the offending option.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 
 use sandpack_pack::{Boundary, ContactRecord, Crack, CrackMode, Other, Pack, Snapshot};
 
 const R: f64 = 1e-3;
 const N: usize = 8;
 
-fn temp_dir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("sandpack-analyze-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
+mod common;
+use common::sandpack;
 
-fn sandpack(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_sandpack"))
-        .args(args)
-        .output()
-        .expect("run sandpack")
+fn temp_dir(name: &str) -> PathBuf {
+    common::tmp("analyze", name)
 }
 
 fn lattice() -> Snapshot {

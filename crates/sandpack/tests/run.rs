@@ -13,71 +13,12 @@
 //! - bad experiment files fail with the key and the allowed values, and leave no folder behind.
 
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
-const TINY: &str = r#"
-name = "tiny"
-procedure = "triaxial"
-
-[specimen]
-geometry = { shape = "cylinder", diameter = "2.5 mm", height = "3.75 mm" }
-porosity = 0.40
-distribution = "medium-ottawa"
-seed = 3
-
-[material]
-contact = "linear"
-kn = "1 MN/m"
-ks = "1 MN/m"
-density = "2650 kg/m3"
-friction = 0.75
-wall_friction = 0.25
-local_damping = 0.7
-
-[consolidation]
-confining = "50 psi"
-increment = "50 kPa"
-increment_steps = 200
-tolerance = "5 %"
-unbalanced_force = 0.05
-
-[shear]
-rate = "0.1 m/s"
-axial_strain = "1 %"
-
-[output]
-history_interval = 100
-snapshot_strains = ["0.5 %", "1 %"]
-
-[permeability]
-enabled = false
-"#;
-
-fn bin() -> &'static str {
-    env!("CARGO_BIN_EXE_sandpack")
-}
+mod common;
+use common::{TINY, ok, sandpack};
 
 fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("sandpack-run-test-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn sandpack(args: &[&str]) -> std::process::Output {
-    Command::new(bin())
-        .args(args)
-        .output()
-        .expect("binary runs")
-}
-
-fn ok(out: &std::process::Output) {
-    assert!(
-        out.status.success(),
-        "sandpack failed:\nstdout:\n{}\nstderr:\n{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
+    common::tmp("run-test", name)
 }
 
 fn column(csv: &str, name: &str) -> Vec<(String, f64)> {

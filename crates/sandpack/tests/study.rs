@@ -10,45 +10,9 @@
 //! - a bad study file writes nothing, and a folder holding another study is refused.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 
-const BASE: &str = r#"
-name = "tiny"
-procedure = "triaxial"
-
-[specimen]
-geometry = { shape = "cylinder", diameter = "2.5 mm", height = "3.75 mm" }
-porosity = 0.40
-distribution = "medium-ottawa"
-seed = 3
-
-[material]
-contact = "linear"
-kn = "1 MN/m"
-ks = "1 MN/m"
-density = "2650 kg/m3"
-friction = 0.75
-wall_friction = 0.25
-local_damping = 0.7
-
-[consolidation]
-confining = "50 psi"
-increment = "50 kPa"
-increment_steps = 200
-tolerance = "5 %"
-unbalanced_force = 0.05
-
-[shear]
-rate = "0.1 m/s"
-axial_strain = "1 %"
-
-[output]
-history_interval = 100
-snapshot_strains = ["1 %"]
-
-[permeability]
-enabled = false
-"#;
+mod common;
+use common::{TINY as BASE, ok, sandpack};
 
 const STUDY: &str = r#"
 name = "pressure"
@@ -60,26 +24,7 @@ set = { "consolidation.confining" = ["50 psi", "100 psi"] }
 "#;
 
 fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("sandpack-study-test-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn sandpack(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_sandpack"))
-        .args(args)
-        .output()
-        .expect("binary runs")
-}
-
-fn ok(out: &Output) {
-    assert!(
-        out.status.success(),
-        "sandpack failed:\nstdout:\n{}\nstderr:\n{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
+    common::tmp("study-test", name)
 }
 
 /// The study table without its wall-time column (the one value a resumed study may change).
