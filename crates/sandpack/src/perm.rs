@@ -453,7 +453,17 @@ pub fn write_outputs(
     )?;
     principal_views(dir, report)?;
     let region = vtk_region.min(sandpack_pnm::N_REGIONS - 1);
-    let geo = sandpack_pnm::network_geometry(pack, opts, region)?;
+    // The network drawn is the one analysed: a state compared with a reference was solved
+    // on the reference's control sphere, and a specimen too narrow for the default sphere
+    // on a smaller one, neither of which `opts` alone describes.
+    let main = &analysis.state.main;
+    let drawn = PermOptions {
+        centre: Some(main.centre),
+        radius: Some(main.radius),
+        shell: Some(main.shell),
+        ..opts.clone()
+    };
+    let geo = sandpack_pnm::network_geometry(pack, &drawn, region)?;
     let throats: Vec<[usize; 2]> = geo
         .throats
         .iter()

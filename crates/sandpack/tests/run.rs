@@ -237,3 +237,68 @@ fn a_failed_permeability_analysis_is_reported_and_the_run_goes_on() {
     assert!(summary["final_axial_strain"].as_f64().unwrap() >= 0.01 - 1e-9);
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// A specimen narrower than the thesis's control sphere (12 r_max) is analysed on the
+/// largest sphere that fits it once consolidated, and every later snapshot on that same
+/// sphere (the per-direction K0 needs the same regions on both states). The built-in default
+/// experiment is such a specimen: its sheared snapshots used to fail because the network
+/// drawn for `network.vtp` was rebuilt from the default options, not from the sphere analysed.
+#[test]
+fn a_narrow_specimen_keeps_one_control_sphere_through_every_snapshot() {
+    let dir = tmp("perm-narrow");
+    let exp = dir.join("narrow.toml");
+    let text = TINY
+        .replace(
+            "diameter = \"2.5 mm\", height = \"3.75 mm\"",
+            "diameter = \"4 mm\", height = \"6 mm\"",
+        )
+        .replace(
+            "[permeability]\nenabled = false",
+            "[permeability]\nenabled = true",
+        );
+    assert!(text.contains("4 mm") && text.contains("enabled = true"));
+    std::fs::write(&exp, text).unwrap();
+    let out = dir.join("out");
+    let o = sandpack(&["run", exp.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    ok(&o);
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("does not fit this specimen"),
+        "the default sphere should not fit a 4 mm cylinder of 250 µm grains"
+    );
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let errors = summary["permeability_errors"].as_array().unwrap();
+    assert!(errors.is_empty(), "{errors:?}");
+    let labels: Vec<&str> = summary["permeability"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| p["label"].as_str().unwrap())
+        .collect();
+    assert_eq!(
+        labels.len(),
+        3,
+        "consolidated and two snapshots: {labels:?}"
+    );
+    // One control sphere for all three: the one the consolidated state chose.
+    let sphere = |label: &str| -> serde_json::Value {
+        let p = out
+            .join("snapshots")
+            .join(label)
+            .join("permeability")
+            .join("permeability.json");
+        let j: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&p).unwrap())
+            .unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+        assert!(
+            p.with_file_name("network.vtp").is_file(),
+            "{label}: network.vtp"
+        );
+        j["control_volume"].clone()
+    };
+    let first = sphere(labels[0]);
+    assert!(first["radius"].as_f64().unwrap() > 0.0, "{first}");
+    for l in &labels[1..] {
+        assert_eq!(sphere(l), first, "{l}");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
