@@ -116,12 +116,53 @@ pub struct Imported {
 /// overlap is of order 10⁻³ r), a pack from another container does not fit.
 pub const WALL_OVERLAP_ALLOWED: f64 = 0.02;
 
-fn relative_to(base: &Path, file: &str) -> PathBuf {
-    let p = Path::new(file);
-    if p.is_absolute() {
-        p.to_path_buf()
-    } else {
-        base.join(p)
+/// Where the files an experiment imports (`[specimen] pack`, `walls`) are found.
+#[derive(Debug, Clone, Copy)]
+pub enum Inputs<'a> {
+    /// Relative to this folder, the experiment file's own (absolute paths as they are).
+    Beside(&'a Path),
+    /// The copies a run keeps in its results folder's `input/` (see [`input_copy`]), so a
+    /// run restarted from the folder alone finds them wherever the originals went.
+    Copied(&'a Path),
+}
+
+/// The kind of an imported file, which names its copy in a results folder.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum InputRole {
+    Pack,
+    Walls,
+}
+
+/// Folder of a results folder that keeps the imported files.
+pub const INPUT_DIR: &str = "input";
+
+/// The copy of an imported file in the results folder `dir`: `input/pack-<name>` or
+/// `input/walls-<name>` (the name keeps its extension, which may name its format).
+pub fn input_copy(dir: &Path, file: &str, role: InputRole) -> PathBuf {
+    let name = Path::new(file)
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "file".into());
+    let prefix = match role {
+        InputRole::Pack => "pack-",
+        InputRole::Walls => "walls-",
+    };
+    dir.join(INPUT_DIR).join(format!("{prefix}{name}"))
+}
+
+impl Inputs<'_> {
+    pub fn path(&self, file: &str, role: InputRole) -> PathBuf {
+        match *self {
+            Inputs::Beside(base) => {
+                let p = Path::new(file);
+                if p.is_absolute() {
+                    p.to_path_buf()
+                } else {
+                    base.join(p)
+                }
+            }
+            Inputs::Copied(dir) => input_copy(dir, file, role),
+        }
     }
 }
 
@@ -130,15 +171,15 @@ fn relative_to(base: &Path, file: &str) -> PathBuf {
 /// geometry centred on the pack's bounds), the container must fit the pack, and the
 /// geometry's shape and sizes must agree with the walls file. The pack is shifted so the
 /// container is centred on the origin (sandpack's frame) and floaters are removed when the
-/// experiment asks for it. Nothing is written; paths are relative to `base`.
+/// experiment asks for it. Nothing is written; the files are found through `inputs`.
 pub fn import_pack(
     exp: &sandpack_lab::experiment::Experiment,
     imp: &sandpack_lab::experiment::ImportSpec,
-    base: &Path,
+    inputs: Inputs,
 ) -> Result<Imported> {
     use formats::Container;
     use sandpack_lab::experiment::Geometry;
-    let path = relative_to(base, &imp.pack);
+    let path = inputs.path(&imp.pack, InputRole::Pack);
     let key = |k: &str, v: &str| format!("specimen.{k} = {v:?} ({})", path.display());
     let format = imp
         .format
@@ -164,7 +205,7 @@ pub fn import_pack(
     let geometry = exp.specimen.geometry;
     let container = match &imp.walls {
         Some(w) => {
-            let wp = relative_to(base, w);
+            let wp = inputs.path(w, InputRole::Walls);
             let c = formats::read_container(&wp)
                 .with_context(|| format!("[specimen] walls = {w:?} ({})", wp.display()))?
                 .scaled(imp.unit);

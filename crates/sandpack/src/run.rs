@@ -8,13 +8,16 @@
 //! left it and ends with the same numbers as an uninterrupted run: the engine and the
 //! procedure are deterministic, and nothing the writers do feeds back into them.
 
+use crate::convert::Inputs;
 use anyhow::{Context, Result, bail};
 use indicatif::{ProgressBar, ProgressStyle};
 use sandpack_dem::spin_curb::SpinCurb;
 use sandpack_dem::{Controller, World};
 use sandpack_io::folder::{self, OutputKind};
 use sandpack_io::plot::{self, Axes, Series};
-use sandpack_lab::experiment::{BondInstall, ConductanceChoice, Experiment, RollingSpec};
+use sandpack_lab::experiment::{
+    BondInstall, ConductanceChoice, Experiment, ImportSpec, RollingSpec,
+};
 use sandpack_lab::history::HistoryRow;
 use sandpack_lab::procedure::{
     LabSink, Procedure, ProcedureKind, Progress, Rig, Stage, world_from_pack,
@@ -289,7 +292,7 @@ pub fn run_experiment(
     println!("experiment {source}:\n{}", exp.summary());
     // A pack file named by the experiment is relative to the experiment file.
     let base = experiment.and_then(Path::parent).unwrap_or(Path::new(""));
-    start(out, Some(&plan), base, exp, text, options)
+    start(out, Some(&plan), Inputs::Beside(base), exp, text, options)
 }
 
 /// How a run is carried out (not what it computes); a resume keeps the first two.
@@ -309,7 +312,7 @@ pub struct RunOptions {
 fn start(
     dir: &Path,
     plan: Option<&folder::OutputPlan>,
-    base: &Path,
+    inputs: Inputs,
     exp: Experiment,
     text: String,
     options: RunOptions,
@@ -321,7 +324,7 @@ fn start(
     // before anything is created, like a generated one.
     let spec = match &exp.specimen.import {
         Some(imp) => {
-            let imported = crate::convert::import_pack(&exp, imp, base)?;
+            let imported = crate::convert::import_pack(&exp, imp, inputs)?;
             watch.add_to(&mut timings.specimen, 0, imported.pack.len());
             StartSpecimen::Imported(imported)
         }
@@ -352,6 +355,9 @@ fn start(
         folder::prepare_output(plan)?;
     }
     sandpack_io::atomic_write(dir.join("experiment.toml"), text.as_bytes())?;
+    if let (Some(imp), Inputs::Beside(_)) = (&exp.specimen.import, inputs) {
+        keep_inputs(dir, imp, inputs)?;
+    }
     let mut state = RunState {
         version: STATE_VERSION,
         experiment_id: experiment_id(&exp),
@@ -548,9 +554,9 @@ pub fn resume_folder(dir: &Path, stop_after: u64) -> Result<()> {
                 checkpoint_every: 20_000,
                 stop_after,
             };
-            // An imported pack's path was relative to the original experiment file; the
-            // copy in the folder resolves it against the folder (absolute paths work).
-            return start(dir, None, dir, exp, text, options);
+            // An imported pack's path was relative to the original experiment file, which
+            // may have moved since: the run kept copies of what it imported.
+            return start(dir, None, Inputs::Copied(dir), exp, text, options);
         }
         bail!(
             "{}: no checkpoint/state.bin to resume from, and not a folder `sandpack run` \
@@ -631,6 +637,23 @@ fn check_identity(dir: &Path, path: &Path, exp: &Experiment, state: &RunState) -
     Ok(())
 }
 
+/// Copies of the imported pack and walls files into the results folder's `input/`, byte for
+/// byte, so that the folder alone can start the run again (`sandpack resume` before the
+/// first checkpoint) and says exactly what was tested.
+fn keep_inputs(dir: &Path, imp: &ImportSpec, inputs: Inputs) -> Result<()> {
+    use crate::convert::{INPUT_DIR, InputRole, input_copy};
+    let folder = dir.join(INPUT_DIR);
+    std::fs::create_dir_all(&folder).with_context(|| format!("creating {}", folder.display()))?;
+    let files = std::iter::once((imp.pack.as_str(), InputRole::Pack))
+        .chain(imp.walls.as_deref().map(|w| (w, InputRole::Walls)));
+    for (file, role) in files {
+        let src = inputs.path(file, role);
+        let bytes = std::fs::read(&src).with_context(|| format!("reading {}", src.display()))?;
+        sandpack_io::atomic_write(input_copy(dir, file, role), &bytes)?;
+    }
+    Ok(())
+}
+
 fn read_text(path: &Path) -> Result<String> {
     Ok(folder::read_input_text(
         path,
@@ -649,7 +672,7 @@ pub fn pack(args: &PackArgs) -> Result<()> {
             .as_deref()
             .and_then(Path::parent)
             .unwrap_or(Path::new(""));
-        let imported = crate::convert::import_pack(&exp, imp, base)?;
+        let imported = crate::convert::import_pack(&exp, imp, Inputs::Beside(base))?;
         folder::prepare_output(&plan)?;
         return crate::convert::write_imported(&args.out, &imported);
     }

@@ -173,6 +173,37 @@ fn a_cuboid_pack_from_a_file_runs_with_servo_walls_and_floater_removal() {
     let last: Vec<&str> = lines.last().unwrap().split(',').collect();
     let sxx: f64 = last[col].parse().unwrap();
     assert!((sxx - 344_738.0).abs() < 0.05 * 344_738.0, "σxx = {sxx}");
+    // The results folder keeps what it imported, byte for byte.
+    assert_eq!(
+        std::fs::read(out.join("input").join("pack-in.dump")).unwrap(),
+        std::fs::read(&dump).unwrap()
+    );
+
+    // Killed before its first checkpoint (simulated: stopped early, checkpoint removed), with
+    // the original pack moved away since: the folder alone starts the run again.
+    let again = d.join("again");
+    ok(&sandpack(&[
+        "run",
+        e2.to_str().unwrap(),
+        "--out",
+        again.to_str().unwrap(),
+        "--stop-after",
+        "50",
+    ]));
+    std::fs::remove_file(again.join("checkpoint").join("state.bin")).unwrap();
+    std::fs::rename(&dump, d.join("moved.dump")).unwrap();
+    let o = sandpack(&["resume", again.to_str().unwrap()]);
+    ok(&o);
+    assert!(
+        String::from_utf8_lossy(&o.stdout).contains("starting it again"),
+        "{}",
+        String::from_utf8_lossy(&o.stdout)
+    );
+    assert_eq!(
+        std::fs::read(again.join("history.csv")).unwrap(),
+        std::fs::read(out.join("history.csv")).unwrap(),
+        "the restarted run is the uninterrupted one"
+    );
 }
 
 fn sandpack_lines(p: &Path) -> u64 {
