@@ -5,7 +5,11 @@
 
 About 1,500 grains of Medium Ottawa sand in a 3.5 mm × 5.25 mm cylinder, linear contacts,
 50 psi confining pressure, sheared to 5 % axial strain with the permeability of every
-snapshot; a few minutes on two cores. The deviatoric stress, the volumetric strain and
+snapshot; about a minute on two cores. The platens have the thesis's friction (0.25): on a
+specimen this squat (height 1.5 diameters, 8 grains across) they restrain its ends, so the
+grains inside carry about twice the confining pressure sideways (history.csv's
+sigma_xx_interior) and q reaches about 10 σ3; with "wall_friction": 0.0 the peak falls by a
+fifth (BENCHMARKS.md §12). The deviatoric stress, the volumetric strain and
 K/K0 are plotted to triaxial.png when matplotlib is installed, and printed otherwise.
 """
 
@@ -59,8 +63,15 @@ def main(out):
         f"{s['particles']} grains: peak q = {s['peak_deviatoric_pa'] / 1e3:.1f} kPa at "
         f"εa = {100 * s['axial_strain_at_peak']:.2f} %, max dilation εv = {100 * s['max_dilation']:+.3f} %"
     )
+    # The flux tensor is the headline (docs/permeability-uncertainty.md): its K/K0 as the
+    # mean and 95 % interval over the control spheres; the thesis's ellipsoid beside it.
     for p in s["permeability"]:
-        print(f"  {p['label']:>16}: K/K0 = " + " ".join(f"{k:.3f}" for k in p["k_over_k0"]))
+        u = (p.get("uncertainty") or {}).get("tensor_ratio")
+        if u:
+            tensor = " ".join(f"{m:.3f} [{lo:.3f}, {hi:.3f}]" for m, (lo, hi) in zip(u["mean"], u["ci95"]))
+        else:
+            tensor = " ".join(f"{k:.3f}" for k in p["tensor_k_over_k0"])
+        print(f"  {p['label']:>16}: tensor K/K0 = {tensor}   ellipsoid K/K0 = " + " ".join(f"{k:.3f}" for k in p["k_over_k0"]))
     for label, pack in res.snapshots.items():
         print(f"  snapshot {label}: {len(pack)} spheres, solid volume {pack.solid_volume():.4e} m³")
     try:
@@ -81,7 +92,16 @@ def main(out):
     if perm:
         e = [100 * p["axial_strain"] for p in perm]
         for k in range(3):
-            ax[2].plot(e, [p["k_over_k0"][k] for p in perm], "o-", label=f"K{k + 1}/K0")
+            mean, err = [], [[], []]
+            for p in perm:
+                u = (p.get("uncertainty") or {}).get("tensor_ratio")
+                m = u["mean"][k] if u else p["tensor_k_over_k0"][k]
+                lo, hi = u["ci95"][k] if u else (m, m)
+                mean.append(m)
+                err[0].append(m - lo)
+                err[1].append(hi - m)
+            ax[2].errorbar(e, mean, yerr=err, fmt="o-", capsize=3, label=f"tensor k{k + 1}/K0")
+            ax[2].plot(e, [p["k_over_k0"][k] for p in perm], ":", color="grey")
         ax[2].set(xlabel="axial strain [%]", ylabel="K / K0", title="Principal permeabilities")
         ax[2].legend()
     fig.tight_layout()

@@ -1233,46 +1233,84 @@ fn permeability_figures(figs: &Path, perm: &[PermEntry]) -> Result<()> {
     Ok(())
 }
 
-/// The permeability lines of the printed summary: the tensor first.
+/// The permeability lines of the printed summary: the tensor first. With the uncertainty,
+/// the headline is its mean over every control sphere and bootstrap replicate with the 95 %
+/// interval (one sphere's value can lie outside the interval of all of them, so the two are
+/// never printed as one figure); the centre sphere's values follow, named as such.
 fn print_permeability(perm: &[PermEntry]) {
+    let triple = |v: [f64; 3]| format!("{:.3} {:.3} {:.3}", v[0], v[1], v[2]);
     for p in perm {
-        let t = p.uncertainty.as_ref().and_then(|u| u.tensor_ratio.as_ref());
-        let iv = |k: usize| {
-            t.map(|t| format!(" [{:.3}, {:.3}]", t.ci95[k][0], t.ci95[k][1]))
-                .unwrap_or_default()
-        };
-        let a = p.tensor_directions[0];
-        println!(
-            "  {:>16}: tensor k/K0 = {:.3}{} {:.3}{} {:.3}{} (K0 {}), k1 = {:.4e} m² along ({:+.2}, {:+.2}, {:+.2}){}",
-            p.label,
-            p.tensor_k_over_k0[0],
-            iv(0),
-            p.tensor_k_over_k0[1],
-            iv(1),
-            p.tensor_k_over_k0[2],
-            iv(2),
-            p.k0_used,
-            p.tensor_principal_m2[0],
-            a[0],
-            a[1],
-            a[2],
-            p.uncertainty
-                .as_ref()
-                .map(|u| format!(
-                    ", k1 cone {:.0}°, {}",
-                    u.tensor_m2.cone95_deg[0],
-                    if u.tensor_m2.anisotropic {
+        let u = p.uncertainty.as_ref();
+        match u {
+            Some(u) => {
+                let r = u.tensor_ratio.as_ref();
+                let ratio = match r {
+                    Some(r) => (0..3)
+                        .map(|k| {
+                            format!(
+                                "{:.3} [{:.3}, {:.3}]",
+                                r.mean[k], r.ci95[k][0], r.ci95[k][1]
+                            )
+                        })
+                        .collect::<Vec<_>>()
+                        .join(" "),
+                    None => "1 1 1".into(),
+                };
+                let t = &u.tensor_m2;
+                let a = t.axes[0];
+                println!(
+                    "  {:>16}: tensor k/K0 = {ratio} (K0 {}; mean and 95 % interval of {} control spheres × bootstrap)",
+                    p.label,
+                    p.k0_used,
+                    u.spheres.len()
+                );
+                println!(
+                    "  {:>16}  k1 = {:.4e} m² [{:.4e}, {:.4e}] along ({:+.2}, {:+.2}, {:+.2}) within {:.0}°; anisotropy k1/k3 = {:.3} [{:.3}, {:.3}]: {}",
+                    "",
+                    t.mean[0],
+                    t.ci95[0][0],
+                    t.ci95[0][1],
+                    a[0],
+                    a[1],
+                    a[2],
+                    t.cone95_deg[0],
+                    t.anisotropy_mean,
+                    t.anisotropy_ci95[0],
+                    t.anisotropy_ci95[1],
+                    if t.anisotropic {
                         "anisotropic"
                     } else {
                         "not distinguishable from isotropic"
                     }
-                ))
-                .unwrap_or_default()
-        );
-        println!(
-            "  {:>16}  ellipsoid K/K0 = {:.3} {:.3} {:.3} (thesis view), K_iso {:.4e} m²",
-            "", p.k_over_k0[0], p.k_over_k0[1], p.k_over_k0[2], p.k_iso_m2
-        );
+                );
+                println!(
+                    "  {:>16}  centre sphere: tensor k/K0 = {}, ellipsoid K/K0 = {} (thesis view), K_iso {:.4e} m²",
+                    "",
+                    triple(p.tensor_k_over_k0),
+                    triple(p.k_over_k0),
+                    p.k_iso_m2
+                );
+            }
+            None => {
+                let a = p.tensor_directions[0];
+                println!(
+                    "  {:>16}: tensor k/K0 = {} (K0 {}; one control sphere, no interval), k1 = {:.4e} m² along ({:+.2}, {:+.2}, {:+.2})",
+                    p.label,
+                    triple(p.tensor_k_over_k0),
+                    p.k0_used,
+                    p.tensor_principal_m2[0],
+                    a[0],
+                    a[1],
+                    a[2]
+                );
+                println!(
+                    "  {:>16}  ellipsoid K/K0 = {} (thesis view), K_iso {:.4e} m²",
+                    "",
+                    triple(p.k_over_k0),
+                    p.k_iso_m2
+                );
+            }
+        }
         for w in &p.warnings {
             println!("  {:>16}  WARNING: {w}", "");
         }
