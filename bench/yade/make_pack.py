@@ -58,10 +58,21 @@ def settled():
     return utils.unbalancedForce() < 0.05 and abs(-triax.meanStress - SIGMA) / SIGMA < 0.02
 
 
+# A frictionless pack grown by radius expansion keeps an unbalanced force of 0.2-0.3 for
+# tens of thousands of steps once near the target stress (every growth step disturbs it);
+# after GROWTH_STEPS the growth ends as soon as the stress is right, and the frictional
+# stage below settles it.
+GROWTH_STEPS = 30000
+
+
+def stress_reached():
+    return abs(-triax.meanStress - SIGMA) / SIGMA < 0.02
+
+
 while True:
     O.run(1000, True)
     print(f"growth: step {O.iter}, mean stress {-triax.meanStress:.4e} Pa, unbalanced {utils.unbalancedForce():.3f}")
-    if settled() or O.iter > 300000:
+    if settled() or (O.iter >= GROWTH_STEPS and stress_reached()) or O.iter > 300000:
         break
 # Friction 0.3 between grains, then the walls alone bring the pack back to 50 psi.
 triax.internalCompaction = False
@@ -70,6 +81,7 @@ O.materials[0].frictionAngle = math.atan(0.3)
 O.dt = 0.7 * utils.PWaveTimeStep()
 while True:
     O.run(1000, True)
+    print(f"friction 0.3: step {O.iter}, mean stress {-triax.meanStress:.4e} Pa, unbalanced {utils.unbalancedForce():.3f}")
     if settled() or O.iter > 600000:
         break
 b = [O.bodies[i].state.pos for i in wall_ids]
