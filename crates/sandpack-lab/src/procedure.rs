@@ -327,6 +327,20 @@ impl Rig {
         elasticity: Elasticity,
         friction: f64,
     ) -> Result<Rig, LabError> {
+        Rig::install_at(world, kind, lateral, elasticity, friction, None)
+    }
+
+    /// As [`Rig::install`], with the platens and plane walls at the faces of `container`
+    /// (its lower and upper corners, m) instead of touching the outermost grains: a pack
+    /// equilibrated by another program keeps its walls where they held it.
+    pub fn install_at(
+        world: &mut World,
+        kind: ProcedureKind,
+        lateral: Lateral,
+        elasticity: Elasticity,
+        friction: f64,
+        container: Option<(DVec3, DVec3)>,
+    ) -> Result<Rig, LabError> {
         let p = &world.particles;
         if p.pos.is_empty() {
             return Err(LabError::Invalid {
@@ -340,6 +354,16 @@ impl Rig {
         for (x, r) in p.pos.iter().zip(&p.radius) {
             lo = lo.min(*x - DVec3::splat(*r));
             hi = hi.max(*x + DVec3::splat(*r));
+        }
+        if let Some((clo, chi)) = container {
+            if !(clo.is_finite() && chi.is_finite() && clo.cmplt(chi).all()) {
+                return Err(LabError::Invalid {
+                    field: "container",
+                    value: format!("{clo} – {chi}"),
+                    reason: "the container's lower corner must lie below its upper corner",
+                });
+            }
+            (lo, hi) = (clo, chi);
         }
         let c = 0.5 * (lo + hi);
         let cylinder = matches!(kind, ProcedureKind::Oedometer | ProcedureKind::Triaxial);
@@ -373,12 +397,15 @@ impl Rig {
             Lateral::Membrane => LateralRig::Membrane,
             Lateral::RigidWall => {
                 let p = &world.particles;
-                let rmax = p
-                    .pos
-                    .iter()
-                    .zip(&p.radius)
-                    .map(|(x, r)| ((x.x - c.x).powi(2) + (x.y - c.y).powi(2)).sqrt() + r)
-                    .fold(0.0, f64::max);
+                let rmax = match container {
+                    Some(_) => 0.5 * (hi.x - lo.x),
+                    None => p
+                        .pos
+                        .iter()
+                        .zip(&p.radius)
+                        .map(|(x, r)| ((x.x - c.x).powi(2) + (x.y - c.y).powi(2)).sqrt() + r)
+                        .fold(0.0, f64::max),
+                };
                 let wall = world.add_wall(Wall::new(
                     WallShape::CylinderInside {
                         centre: c,

@@ -109,6 +109,9 @@ pub struct ImportSummary {
 pub struct Imported {
     pub pack: sandpack_pack::Pack,
     pub summary: ImportSummary,
+    /// The walls file's container after the shift (lower and upper corners, m): where the
+    /// rig puts its walls. None without a walls file (the walls then touch the grains).
+    pub walls_m: Option<([f64; 3], [f64; 3])>,
 }
 
 /// Largest overlap of a grain with a wall of its container, as a fraction of its radius: a
@@ -361,7 +364,29 @@ pub fn import_pack(
         r_min_m: pack.r_min(),
         r_max_m: pack.r_max(),
     };
-    Ok(Imported { pack, summary })
+    let walls_m = imp.walls.as_ref().map(|_| {
+        let (lo, hi) = match container {
+            Container::Box { lo, hi } => (lo, hi),
+            Container::Cylinder {
+                centre,
+                radius,
+                z_lo,
+                z_hi,
+            } => (
+                [centre[0] - radius, centre[1] - radius, z_lo],
+                [centre[0] + radius, centre[1] + radius, z_hi],
+            ),
+        };
+        (
+            [0, 1, 2].map(|k| lo[k] + shift[k]),
+            [0, 1, 2].map(|k| hi[k] + shift[k]),
+        )
+    });
+    Ok(Imported {
+        pack,
+        summary,
+        walls_m,
+    })
 }
 
 fn retain_by<T>(v: &mut Vec<T>, keep: &[bool]) {

@@ -338,7 +338,13 @@ fn start(
         }
     };
     let pack = spec.pack();
-    let (mut world, proc, curb) = lab_world(&exp, pack)?;
+    let container = match &spec {
+        StartSpecimen::Imported(i) => i
+            .walls_m
+            .map(|(lo, hi)| (glam::DVec3::from_array(lo), glam::DVec3::from_array(hi))),
+        StartSpecimen::Generated(_) => None,
+    };
+    let (mut world, proc, curb) = lab_world(&exp, pack, container)?;
     // The engine settles its time step when it is first asked to step; the checks and the
     // printed figures need it now.
     world.prepare()?;
@@ -774,17 +780,21 @@ fn bond_params(exp: &Experiment) -> Result<sandpack_dem::bond::BondParams> {
 
 /// The engine world of the laboratory test: the specimen's grains with the experiment's
 /// material, the rig's walls, rolling resistance and spin curbing.
+/// The engine, the rig and the procedure for `pack`; the walls at `container`'s faces when
+/// an imported pack came with its walls, otherwise touching the outermost grains.
 fn lab_world(
     exp: &Experiment,
     pack: &sandpack_pack::Pack,
+    container: Option<(glam::DVec3, glam::DVec3)>,
 ) -> Result<(World, Procedure, Option<SpinCurb>)> {
     let mut world = world_from_pack(pack, exp.sim_params(), exp.material())?;
-    let rig = Rig::install(
+    let rig = Rig::install_at(
         &mut world,
         exp.procedure.kind,
         exp.procedure.lateral,
         exp.wall_elasticity(),
         exp.material.wall_friction,
+        container,
     )?;
     if let Some(p) = exp.rolling_params() {
         world.set_rolling(0, 0, Some(p));
