@@ -39,6 +39,7 @@ use sandpack_dem::{
     ContactLaw, Controller, DVec3, DemError, Elasticity, Material, SimParams, TimeStep,
     ViscousDamping, Wall, WallShape, World,
 };
+use sandpack_pack::grid::{CellBuckets, CellGrid, Cells};
 use sandpack_pack::{Other, Pack, sym3_eigen};
 use serde::Serialize;
 use std::f64::consts::PI;
@@ -434,75 +435,6 @@ fn unit(rng: &mut Xoshiro256PlusPlus) -> f64 {
     (rng.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
 }
 
-/// A uniform cell grid over the sample's bounding box for overlap queries.
-struct CellGrid {
-    lo: DVec3,
-    cell: f64,
-    dims: [usize; 3],
-    cells: Vec<Vec<u32>>,
-}
-
-impl CellGrid {
-    fn new(lo: DVec3, hi: DVec3, cell: f64) -> CellGrid {
-        let ext = hi - lo;
-        let dims = [
-            ((ext.x / cell).ceil() as usize).max(1),
-            ((ext.y / cell).ceil() as usize).max(1),
-            ((ext.z / cell).ceil() as usize).max(1),
-        ];
-        // An empty set of grains (floater removal took them all) has an infinite box or a
-        // zero cell: one cell, so the caller can report the empty specimen instead of
-        // overflowing.
-        let cells = dims[0]
-            .checked_mul(dims[1])
-            .and_then(|n| n.checked_mul(dims[2]));
-        let sane = ext.is_finite() && cell.is_finite() && cell > 0.0;
-        let dims = match cells {
-            Some(n) if sane && n <= 1 << 27 => dims,
-            _ => [1, 1, 1],
-        };
-        CellGrid {
-            lo,
-            cell,
-            dims,
-            cells: vec![Vec::new(); dims[0] * dims[1] * dims[2]],
-        }
-    }
-
-    fn coords(&self, x: DVec3) -> [usize; 3] {
-        let c = (x - self.lo) / self.cell;
-        [
-            (c.x.max(0.0) as usize).min(self.dims[0] - 1),
-            (c.y.max(0.0) as usize).min(self.dims[1] - 1),
-            (c.z.max(0.0) as usize).min(self.dims[2] - 1),
-        ]
-    }
-
-    fn insert(&mut self, x: DVec3, i: u32) {
-        let [a, b, c] = self.coords(x);
-        let k = (c * self.dims[1] + b) * self.dims[0] + a;
-        self.cells[k].push(i);
-    }
-
-    /// Calls `f` for every stored index in the 27 cells around `x`; stops early when `f`
-    /// returns false.
-    fn around(&self, x: DVec3, mut f: impl FnMut(u32) -> bool) -> bool {
-        let [a, b, c] = self.coords(x);
-        for k in c.saturating_sub(1)..=(c + 1).min(self.dims[2] - 1) {
-            for j in b.saturating_sub(1)..=(b + 1).min(self.dims[1] - 1) {
-                for i in a.saturating_sub(1)..=(a + 1).min(self.dims[0] - 1) {
-                    for &p in &self.cells[(k * self.dims[1] + j) * self.dims[0] + i] {
-                        if !f(p) {
-                            return false;
-                        }
-                    }
-                }
-            }
-        }
-        true
-    }
-}
-
 fn bounds(g: &Geometry) -> (DVec3, DVec3) {
     match *g {
         Geometry::Cylinder { height, diameter } => {
@@ -564,7 +496,8 @@ pub fn place(
         .map(|b| 0.5 * b.diameter)
         .fold(0.0, f64::max);
     let (lo, hi) = bounds(geometry);
-    let mut grid = CellGrid::new(lo, hi, (2.0 * r_max * radius_factor).max(1e-12));
+    let edge = (2.0 * r_max * radius_factor).max(1e-12);
+    let mut grid = CellBuckets::new(Cells::over_box(lo.into(), hi.into(), edge));
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
     let mut pos: Vec<DVec3> = Vec::with_capacity(total);
     let mut rad: Vec<f64> = Vec::with_capacity(total);
@@ -586,13 +519,13 @@ pub fn place(
                 let Some(x) = random_inside(geometry, r, &mut rng) else {
                     continue;
                 };
-                let free = grid.around(x, |j| {
+                let free = grid.all_near(x.into(), |j| {
                     let j = j as usize;
                     let s = r + rad[j];
                     (pos[j] - x).length_squared() >= s * s
                 });
                 if free {
-                    grid.insert(x, pos.len() as u32);
+                    grid.insert(x.into(), pos.len() as u32);
                     pos.push(x);
                     rad.push(r);
                     cls.push(k as u32);
@@ -731,28 +664,27 @@ fn near_pairs(world: &World, geometry: &Geometry, gap: f64) -> Vec<(usize, usize
     let (lo, hi) = bounds(geometry);
     let reach = 2.0 * r_max * (1.0 + gap);
     let pad = DVec3::splat(reach);
-    let mut grid = CellGrid::new(lo - pad, hi + pad, reach.max(1e-12));
-    for (i, &x) in p.pos.iter().enumerate() {
-        grid.insert(x, i as u32);
-    }
+    let cells = Cells::over_box((lo - pad).into(), (hi + pad).into(), reach.max(1e-12));
+    let grid = CellGrid::new(cells, &p.pos);
     let mut out = Vec::new();
     for i in 0..p.len() {
-        grid.around(p.pos[i], |j| {
-            let j = j as usize;
-            if j > i {
-                let d = p.pos[j] - p.pos[i];
-                let dist = d.length();
-                let delta = p.radius[i] + p.radius[j] - dist;
-                let near = if gap > 0.0 {
-                    delta >= -gap * p.radius[i].min(p.radius[j])
-                } else {
-                    delta > 0.0
-                };
-                if near && dist > 0.0 {
-                    out.push((i, j, delta, d / dist));
+        grid.for_each_near(p.pos[i].into(), |run| {
+            for &j in run {
+                let j = j as usize;
+                if j > i {
+                    let d = p.pos[j] - p.pos[i];
+                    let dist = d.length();
+                    let delta = p.radius[i] + p.radius[j] - dist;
+                    let near = if gap > 0.0 {
+                        delta >= -gap * p.radius[i].min(p.radius[j])
+                    } else {
+                        delta > 0.0
+                    };
+                    if near && dist > 0.0 {
+                        out.push((i, j, delta, d / dist));
+                    }
                 }
             }
-            true
         });
     }
     out

@@ -7,6 +7,8 @@
 
 use serde::{Deserialize, Serialize};
 
+pub mod grid;
+
 /// One error type for invalid packs; file-level context (file name, line) is added by the
 /// reader in `sandpack-io`.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
