@@ -41,6 +41,49 @@ pub const US_SIEVES: [f64; 24] = [
     2000e-6,
 ];
 
+/// Medium Ottawa sand, the thesis's Table 2.1 (fines below 210 µm rejected): diameter (m)
+/// and mass fraction of each bin (`distribution = "medium-ottawa"`).
+pub const MEDIUM_OTTAWA: [(f64, f64); 4] = [
+    (210e-6, 0.11),
+    (297e-6, 0.24),
+    (420e-6, 0.36),
+    (500e-6, 0.29),
+];
+
+/// Loosest porosity of a generated specimen: random loose packing of spheres, solid fraction
+/// about 0.55 in the limit of vanishing gravity (Onoda & Liniger 1990, Phys. Rev. Lett. 64,
+/// 2727; docs/physics.md §14), with a small margin. A looser frictionless pack is no skeleton.
+pub const RLP_POROSITY: f64 = 0.48;
+
+/// How far below the random-close-packing estimate a porosity may be asked for (the
+/// estimate's own scatter is about ±0.01).
+pub const RCP_MARGIN: f64 = 0.02;
+
+/// Porosity of random close packing of spheres with the bins' size distribution, from the
+/// number-weighted polydispersity δ = σ_r/⟨r⟩ and skewness S of the radii:
+/// `φ_rcp = 0.634 + 0.0658 δ + 0.0857 S δ²` (Desmond & Weeks 2014, Phys. Rev. E 90, 022204;
+/// docs/physics.md §14). Returns `1 − φ_rcp`.
+pub fn random_close_porosity(bins: &[(f64, f64)]) -> f64 {
+    let n: Vec<(f64, f64)> = bins
+        .iter()
+        .map(|&(d, f)| (d / 2.0, f / (d * d * d)))
+        .collect();
+    let total: f64 = n.iter().map(|x| x.1).sum();
+    if !(total > 0.0) {
+        return 1.0 - 0.634;
+    }
+    let mean = n.iter().map(|&(r, w)| w * r).sum::<f64>() / total;
+    let moment = |k: i32| n.iter().map(|&(r, w)| w * (r - mean).powi(k)).sum::<f64>() / total;
+    let sigma = moment(2).sqrt();
+    let delta = sigma / mean;
+    let skew = if sigma > 0.0 {
+        moment(3) / sigma.powi(3)
+    } else {
+        0.0
+    };
+    1.0 - (0.634 + 0.0658 * delta + 0.0857 * skew * delta * delta)
+}
+
 /// Invalid distributions, geometries and targets. Every variant names the field, the value
 /// and what was allowed.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

@@ -1,7 +1,9 @@
 //! sandpack-lab: laboratory procedures on top of the engine — specimen generation, servo
 //! platens, the flexible membrane, oedometer / triaxial / true-triaxial procedures, their
-//! histories, and the experiment-file schema. It knows nothing of files: it takes parameter
-//! structs and the engine `World`, and hands out plain data through a sink.
+//! histories, and the experiment in SI (`experiment`: the specifications with their defaults).
+//! It knows nothing of files, not even the experiment file's format (that is
+//! `sandpack-config`): it takes parameter structs and the engine `World`, and hands out plain
+//! data through a sink.
 
 // Range checks are written `!(x > 0.0)` on purpose: the negation also rejects NaN,
 // which `x <= 0.0` would let through.
@@ -15,5 +17,3 @@ pub mod membrane;
 pub mod procedure;
 pub mod servo;
 pub mod specimen;
-
-pub use sandpack_units::Dimension;

@@ -26,7 +26,7 @@
 //! Driving a run (what the command-line runner does):
 //!
 //! ```text
-//! let exp = Experiment::from_toml(text)?;                     // experiment.rs
+//! let exp = sandpack_config::from_toml(text)?;               // the experiment file
 //! let mut world = world_from_pack(&specimen_pack, exp.sim_params(), exp.material())?;
 //! let rig = Rig::install(&mut world, exp.procedure.kind, exp.procedure.lateral,
 //!                        exp.wall_elasticity(), exp.material.wall_friction)?;

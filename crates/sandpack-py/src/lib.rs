@@ -415,7 +415,7 @@ fn experiment_from_json(json: &str) -> PyResult<String> {
         ))
     })?;
     let text = toml::to_string(&t).map_err(err)?;
-    sandpack_lab::experiment::Experiment::from_toml(&text)
+    sandpack_config::from_toml(&text)
         .map_err(|e| err(anyhow::Error::new(e).context("experiment dict")))?;
     Ok(text)
 }

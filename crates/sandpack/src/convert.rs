@@ -153,7 +153,7 @@ pub fn import_pack(
     } else {
         read.pack.scaled(imp.unit)
     };
-    exp.check_stiffness_for(pack.r_max())
+    sandpack_config::check_stiffness_for(exp, pack.r_max())
         .with_context(|| format!("the grains of {}", path.display()))?;
     let (lo, hi) = pack.bounds();
     let mid = [

@@ -270,7 +270,7 @@ pub fn run_experiment(
     options: RunOptions,
 ) -> Result<()> {
     let (text, source) = experiment_text(experiment)?;
-    let exp = Experiment::from_toml(&text).with_context(|| format!("experiment {source}"))?;
+    let exp = sandpack_config::from_toml(&text).with_context(|| format!("experiment {source}"))?;
     anyhow::ensure!(
         options.checkpoint_every > 0,
         "--checkpoint-every 0: give at least 1 step"
@@ -286,7 +286,7 @@ pub fn run_experiment(
         }
         other => other?,
     };
-    println!("experiment {source}:\n{}", exp.summary());
+    println!("experiment {source}:\n{}", sandpack_config::summary(&exp));
     // A pack file named by the experiment is relative to the experiment file.
     let base = experiment.and_then(Path::parent).unwrap_or(Path::new(""));
     start(out, Some(&plan), base, exp, text, options)
@@ -492,8 +492,7 @@ const MIN_NEAR_COORDINATION: f64 = 3.0;
 /// The history must sample the shear stage: an interval longer than it leaves one row, and
 /// the peak would be read from nothing. The length comes from the engine's own time step.
 fn check_history_interval(exp: &Experiment, world: &World) -> Result<()> {
-    let h = exp.specimen.geometry.height();
-    let shear_steps = exp.procedure.shear.axial_strain * h / (2.0 * exp.platen_speed() * world.dt);
+    let shear_steps = exp.shear_steps(world.dt);
     let hi = exp.procedure.output.history_interval;
     if (hi as f64) * 10.0 > shear_steps {
         bail!(
@@ -537,7 +536,7 @@ pub fn resume_folder(dir: &Path, stop_after: u64) -> Result<()> {
         if folder::marker_kind(dir) == Some(OutputKind::Run) && exp_path.is_file() {
             // Killed before its first checkpoint: nothing to continue, so start again.
             let text = read_text(&exp_path)?;
-            let exp = Experiment::from_toml(&text)
+            let exp = sandpack_config::from_toml(&text)
                 .with_context(|| format!("experiment {}", exp_path.display()))?;
             println!(
                 "{} has no checkpoint (the run stopped before its first); starting it again",
@@ -576,7 +575,7 @@ pub fn resume_folder(dir: &Path, stop_after: u64) -> Result<()> {
     );
     let state: RunState = postcard::from_bytes(&bytes)
         .with_context(|| format!("{}: not a sandpack run state", path.display()))?;
-    let exp = Experiment::from_toml(&state.experiment_text)
+    let exp = sandpack_config::from_toml(&state.experiment_text)
         .with_context(|| format!("experiment stored in {}", path.display()))?;
     check_identity(dir, &path, &exp, &state)?;
     let mut world = World::from_checkpoint(&state.world)
@@ -597,7 +596,7 @@ pub fn resume_folder(dir: &Path, stop_after: u64) -> Result<()> {
 fn check_identity(dir: &Path, path: &Path, exp: &Experiment, state: &RunState) -> Result<()> {
     let exp_path = dir.join("experiment.toml");
     let own_text = read_text(&exp_path)?;
-    let own = Experiment::from_toml(&own_text)
+    let own = sandpack_config::from_toml(&own_text)
         .with_context(|| format!("experiment {}", exp_path.display()))?;
     let (a, b) = (state.experiment_id, experiment_id(&own));
     if a != b || experiment_id(exp) != a {
@@ -641,7 +640,7 @@ fn read_text(path: &Path) -> Result<String> {
 
 pub fn pack(args: &PackArgs) -> Result<()> {
     let (text, source) = experiment_text(args.experiment.as_deref())?;
-    let exp = Experiment::from_toml(&text).with_context(|| format!("experiment {source}"))?;
+    let exp = sandpack_config::from_toml(&text).with_context(|| format!("experiment {source}"))?;
     let plan = folder::check_output(&args.out, OutputKind::Pack, args.force)?;
     if let Some(imp) = &exp.specimen.import {
         let base = args

@@ -40,7 +40,6 @@ use crate::run::{self, RunSummary};
 use anyhow::{Context, Result, bail};
 use sandpack_analysis::strength;
 use sandpack_io::plot::{self, Axes, Series};
-use sandpack_lab::experiment::Experiment;
 use serde::Serialize;
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
@@ -273,7 +272,7 @@ pub fn plan(text: &str, dir: &Path, source: &str) -> Result<(String, Vec<Case>)>
             unset,
             text,
         };
-        Experiment::from_toml(&case.text)
+        sandpack_config::from_toml(&case.text)
             .with_context(|| format!("{source}: case '{}' ({})", case.label, settings(&case)))?;
         out.push(case);
     }
@@ -501,7 +500,7 @@ pub fn study(args: &StudyArgs) -> Result<()> {
         for c in &mut cases {
             c.text = preview_text(&c.text, f)
                 .with_context(|| format!("{source}: case '{}' as a preview", c.label))?;
-            Experiment::from_toml(&c.text).with_context(|| {
+            sandpack_config::from_toml(&c.text).with_context(|| {
                 format!("{source}: case '{}' as a preview (size scale {f})", c.label)
             })?;
         }
@@ -1059,12 +1058,12 @@ set = { "specimen.bins" = [{ diameter = "300 um", mass_fraction = 1.0 }] }
         assert_eq!(labels[0], "confining-50psi_friction-0.5_a");
         assert_eq!(labels[5], "confining-200psi_friction-0.75_c");
         assert_eq!(labels[6], "extra");
-        let e = Experiment::from_toml(&cases[5].text).unwrap();
+        let e = sandpack_config::from_toml(&cases[5].text).unwrap();
         assert!((e.procedure.consolidation.target.xx - 200.0 * 6894.757).abs() < 1.0);
         assert_eq!(e.specimen.seed, 3);
         assert!(cases[6].text.contains("3 mm"));
         assert!(cases[6].text.contains("s-extra"));
-        let u = Experiment::from_toml(&cases[7].text).unwrap();
+        let u = sandpack_config::from_toml(&cases[7].text).unwrap();
         assert_eq!(u.specimen.bins, vec![(300e-6, 1.0)]);
     }
 

@@ -5,7 +5,7 @@
 //! Medium Ottawa specimen (0.30 × 0.45 in, porosity 0.40) holds about 16,850 grains (thesis
 //! Table 2.1); tolerance 1 % because the table rounds its bin volumes.
 
-use sandpack_lab::experiment::{Experiment, ExperimentError};
+use sandpack_config::{Experiment, ExperimentError, from_toml};
 use sandpack_lab::membrane::MembraneScheme;
 use sandpack_lab::procedure::{Lateral, Loading, ProcedureKind};
 
@@ -34,7 +34,7 @@ axial_strain = "10 %"
 "#;
 
 fn err(text: &str) -> String {
-    match Experiment::from_toml(text) {
+    match from_toml(text) {
         Ok(_) => panic!("accepted a bad file:\n{text}"),
         Err(e) => e.to_string(),
     }
@@ -47,9 +47,8 @@ fn shipped_examples_resolve() {
         let path = entry.unwrap().path();
         if path.extension().is_some_and(|e| e == "toml") {
             let text = std::fs::read_to_string(&path).unwrap();
-            let e =
-                Experiment::from_toml(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-            let summary = e.summary();
+            let e = from_toml(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            let summary = sandpack_config::summary(&e);
             eprintln!("{}\n{summary}", path.display());
             assert!(summary.contains("critical step"));
             n += 1;
@@ -60,7 +59,7 @@ fn shipped_examples_resolve() {
 
 #[test]
 fn minimal_file_gets_thesis_defaults_in_si() {
-    let e = Experiment::from_toml(MINIMAL).unwrap();
+    let e = from_toml(MINIMAL).unwrap();
     let c = &e.procedure.consolidation;
     assert!((c.target.xx - 344_737.86).abs() < 0.01);
     assert_eq!(c.target.xx, c.target.zz);
@@ -91,10 +90,9 @@ fn minimal_file_gets_thesis_defaults_in_si() {
 #[test]
 fn resolved_experiment_round_trips_through_toml() {
     // The runner writes the resolved experiment beside the results; it must read back equal.
-    let e = Experiment::from_toml(
-        &std::fs::read_to_string(examples().join("thesis-cuboid-case2.toml")).unwrap(),
-    )
-    .unwrap();
+    let e =
+        from_toml(&std::fs::read_to_string(examples().join("thesis-cuboid-case2.toml")).unwrap())
+            .unwrap();
     let text = toml::to_string(&e).unwrap();
     let back: Experiment = toml::from_str(&text).unwrap();
     assert_eq!(back, e);
@@ -102,26 +100,37 @@ fn resolved_experiment_round_trips_through_toml() {
 
 #[test]
 fn permeability_is_on_unless_switched_off() {
-    let on = Experiment::from_toml(MINIMAL).unwrap();
+    let on = from_toml(MINIMAL).unwrap();
     let p = on
         .permeability
         .expect("no [permeability] table means the defaults");
     assert_eq!(p.control_radius, 12.0);
-    let off =
-        Experiment::from_toml(&format!("{MINIMAL}[permeability]\nenabled = false\n")).unwrap();
+    let off = from_toml(&format!("{MINIMAL}[permeability]\nenabled = false\n")).unwrap();
     assert!(off.permeability.is_none());
-    let r =
-        Experiment::from_toml(&format!("{MINIMAL}[permeability]\ncontrol_radius = 8\n")).unwrap();
+    let r = from_toml(&format!("{MINIMAL}[permeability]\ncontrol_radius = 8\n")).unwrap();
     assert_eq!(r.permeability.unwrap().control_radius, 8.0);
+}
+
+/// `permeability.viscosity` is a viscosity: "1 mPa s" is water's 1e-3 Pa s, a pressure is
+/// refused by name.
+#[test]
+fn viscosity_is_a_viscosity() {
+    for written in ["1 mPa s", "1 mPa.s", "0.001 Pa s", "1 cP"] {
+        let e = from_toml(&format!(
+            "{MINIMAL}[permeability]\nconductance = \"poiseuille\"\nviscosity = \"{written}\"\n"
+        ))
+        .unwrap_or_else(|e| panic!("{written}: {e}"));
+        let mu = e.permeability.unwrap().viscosity;
+        assert!((mu - 1e-3).abs() < 1e-15, "{written}: {mu}");
+    }
+    let m = err(&format!("{MINIMAL}[permeability]\nviscosity = \"1 kPa\"\n"));
+    assert!(m.contains("permeability.viscosity"), "{m}");
 }
 
 #[test]
 fn permeability_uncertainty_keys() {
     use sandpack_lab::experiment::{K0Key, SolverKey, SpheresKey};
-    let d = Experiment::from_toml(MINIMAL)
-        .unwrap()
-        .permeability
-        .unwrap();
+    let d = from_toml(MINIMAL).unwrap().permeability.unwrap();
     assert_eq!(
         (d.k0, d.spheres, d.bootstrap, d.seed, d.solver),
         (
@@ -132,7 +141,7 @@ fn permeability_uncertainty_keys() {
             SolverKey::SharedPcg
         )
     );
-    let p = Experiment::from_toml(&format!(
+    let p = from_toml(&format!(
         "{MINIMAL}[permeability]\nk0 = \"scalar\"\nspheres = \"centre+8\"\nbootstrap = 0\nseed = 7\nsolver = \"cholesky\"\nconductance = \"area-hydraulic-radius\"\n"
     ))
     .unwrap()
@@ -148,8 +157,7 @@ fn permeability_uncertainty_keys() {
             SolverKey::Cholesky
         )
     );
-    let none =
-        Experiment::from_toml(&format!("{MINIMAL}[permeability]\nspheres = \"none\"\n")).unwrap();
+    let none = from_toml(&format!("{MINIMAL}[permeability]\nspheres = \"none\"\n")).unwrap();
     assert_eq!(none.permeability.unwrap().spheres, SpheresKey::None);
     let m = err(&format!("{MINIMAL}[permeability]\nbootstrap = 1000000\n"));
     assert!(
@@ -164,7 +172,7 @@ fn permeability_uncertainty_keys() {
 
 #[test]
 fn strain_rate_is_accepted() {
-    let e = Experiment::from_toml(&MINIMAL.replace("\"0.1 m/s\"", "\"0.5 /s\"")).unwrap();
+    let e = from_toml(&MINIMAL.replace("\"0.1 m/s\"", "\"0.5 /s\"")).unwrap();
     assert_eq!(e.procedure.shear.loading, Loading::StrainRate(0.5));
     assert!((e.platen_speed() - 0.5 * 0.01143 / 2.0).abs() < 1e-12);
 }
@@ -246,11 +254,11 @@ fn anisotropic_cylinder_and_wrong_lateral_are_refused() {
 #[test]
 fn errors_are_typed() {
     assert!(matches!(
-        Experiment::from_toml("procedure = 3"),
+        from_toml("procedure = 3"),
         Err(ExperimentError::Syntax(_))
     ));
     assert!(matches!(
-        Experiment::from_toml(&MINIMAL.replace("porosity = 0.40", "porosity = 0.9")),
+        from_toml(&MINIMAL.replace("porosity = 0.40", "porosity = 0.9")),
         Err(ExperimentError::Invalid { key, .. }) if key == "specimen.porosity"
     ));
 }
@@ -260,13 +268,13 @@ fn floaters_are_read_range_checked_and_round_trip() {
     // `[specimen] floaters = { ... }`: absent = no removal; a gap of "2 %" is 0.02 of the
     // smaller radius; defaults fill the rest (4 contacts, walls counted); a gap above 100 %
     // is refused with the key named; the resolved value survives the TOML round trip.
-    let e = Experiment::from_toml(MINIMAL).unwrap();
+    let e = from_toml(MINIMAL).unwrap();
     assert_eq!(e.floater_params(), None);
     let with = MINIMAL.replace(
         "distribution = \"medium-ottawa\"",
         "distribution = \"medium-ottawa\"\nfloaters = { gap = \"2 %\" }",
     );
-    let e = Experiment::from_toml(&with).unwrap();
+    let e = from_toml(&with).unwrap();
     let f = e.floater_params().unwrap();
     assert_eq!((f.min_contacts, f.count_walls), (4, true));
     assert!((f.gap - 0.02).abs() < 1e-15);
@@ -286,9 +294,9 @@ fn quantities_go_through_the_project_unit_parser() {
     // reads it, and its units are the ones offered: "0.5 atm" is 50,662.5 Pa (1 atm =
     // 101,325 Pa by definition); "50 psi" is bit-identical to the shared parser's value.
     use sandpack_units::{Dimension, parse_quantity};
-    let e = Experiment::from_toml(&MINIMAL.replace("\"50 psi\"", "\"0.5 atm\"")).unwrap();
+    let e = from_toml(&MINIMAL.replace("\"50 psi\"", "\"0.5 atm\"")).unwrap();
     assert_eq!(e.procedure.consolidation.target.xx, 0.5 * 101_325.0);
-    let e = Experiment::from_toml(MINIMAL).unwrap();
+    let e = from_toml(MINIMAL).unwrap();
     assert_eq!(
         e.procedure.consolidation.target.xx,
         parse_quantity("50 psi", Dimension::Pressure).unwrap()
@@ -299,10 +307,9 @@ fn quantities_go_through_the_project_unit_parser() {
 
 #[test]
 fn ratios_take_percentages_and_viscosity_takes_its_units() {
-    let e =
-        Experiment::from_toml(&MINIMAL.replace("porosity = 0.40", "porosity = \"40 %\"")).unwrap();
+    let e = from_toml(&MINIMAL.replace("porosity = 0.40", "porosity = \"40 %\"")).unwrap();
     assert!((e.specimen.porosity - 0.40).abs() < 1e-15);
-    let e = Experiment::from_toml(&format!(
+    let e = from_toml(&format!(
         "{MINIMAL}[permeability]\nconductance = \"poiseuille\"\nviscosity = \"1 mPa s\"\n"
     ))
     .unwrap();
@@ -328,7 +335,7 @@ fn keys_of_another_contact_law_are_refused_by_name() {
 
 #[test]
 fn range_table_is_well_formed() {
-    use sandpack_lab::experiment::keys;
+    use sandpack_config::keys;
     let mut names: Vec<&str> = keys::ALL.iter().map(|k| k.name).collect();
     for k in keys::ALL {
         assert!(k.lo < k.hi, "{}: empty range", k.name);
@@ -342,7 +349,7 @@ fn range_table_is_well_formed() {
 
 #[test]
 fn random_close_packing_of_equal_spheres_is_the_classic_value() {
-    use sandpack_lab::experiment::random_close_porosity;
+    use sandpack_lab::gsd::random_close_porosity;
     // Monodisperse: φ_rcp = 0.634, porosity 0.366 (Desmond & Weeks 2014, δ = 0).
     assert!((random_close_porosity(&[(1e-3, 1.0)]) - 0.366).abs() < 1e-12);
     // A wider distribution packs denser.

@@ -3,7 +3,7 @@
 //! language (no type names of the program, no endless quoted line).
 
 use proptest::prelude::*;
-use sandpack_lab::experiment::Experiment;
+use sandpack_config::from_toml;
 
 const TINY: &str = include_str!("../../../examples/quick.toml");
 
@@ -87,7 +87,7 @@ proptest! {
     #[test]
     fn arbitrary_bytes_never_panic(bytes in prop::collection::vec(any::<u8>(), 0..2000)) {
         let text = String::from_utf8_lossy(&bytes);
-        if let Err(e) = Experiment::from_toml(&text) {
+        if let Err(e) = from_toml(&text) {
             assert_plain(&e.to_string());
         }
     }
@@ -108,7 +108,7 @@ proptest! {
             })
             .collect::<Vec<_>>()
             .join("\n");
-        if let Err(e) = Experiment::from_toml(&text) {
+        if let Err(e) = from_toml(&text) {
             assert_plain(&e.to_string());
         }
     }
@@ -116,7 +116,7 @@ proptest! {
     #[test]
     fn long_lines_are_not_echoed(n in 300usize..20_000) {
         let text = format!("name = \"{}\" = 1\n{TINY}", "a".repeat(n));
-        let e = Experiment::from_toml(&text).unwrap_err().to_string();
+        let e = from_toml(&text).unwrap_err().to_string();
         assert!(e.len() < 1000, "{} bytes", e.len());
     }
 }
