@@ -19,16 +19,8 @@ fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let want = |name: &str| args.iter().all(|a| a == "by-class") || args.iter().any(|a| a == name);
     let by_class = args.iter().any(|a| a == "by-class");
-    let sand = Gsd::from_bins(
-        &[
-            (210e-6, 0.11),
-            (297e-6, 0.24),
-            (420e-6, 0.36),
-            (500e-6, 0.29),
-        ],
-        0.0,
-    )
-    .expect("Table 2.1 bins are valid");
+    let sand =
+        Gsd::from_bins(&sandpack_lab::gsd::MEDIUM_OTTAWA, 0.0).expect("Table 2.1 bins are valid");
     let cases = [
         (
             "cylinder",

@@ -17,13 +17,9 @@ use sandpack_lab::procedure::{
     Lateral, MemorySink, Procedure, ProcedureKind, Progress, Ramp, StressTarget,
 };
 
-/// CPU seconds of this process (user + system), from /proc/self/stat.
+/// CPU seconds of this process (user + system): the engine's own measure.
 fn cpu_seconds() -> f64 {
-    let s = std::fs::read_to_string("/proc/self/stat").unwrap_or_default();
-    let rest = s.rsplit(')').next().unwrap_or("");
-    let f: Vec<&str> = rest.split_whitespace().collect();
-    let tick = |i: usize| f.get(i).and_then(|x| x.parse::<f64>().ok()).unwrap_or(0.0);
-    (tick(11) + tick(12)) / 100.0
+    sandpack_dem::bench::process_cpu_seconds().unwrap_or(0.0)
 }
 
 fn main() {

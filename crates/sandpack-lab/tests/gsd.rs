@@ -22,16 +22,7 @@ use sandpack_lab::gsd::*;
 const IN: f64 = 0.0254;
 
 fn table_2_1() -> Gsd {
-    Gsd::from_bins(
-        &[
-            (210e-6, 0.11),
-            (297e-6, 0.24),
-            (420e-6, 0.36),
-            (500e-6, 0.29),
-        ],
-        0.0,
-    )
-    .unwrap()
+    Gsd::from_bins(&sandpack_lab::gsd::MEDIUM_OTTAWA, 0.0).unwrap()
 }
 
 fn thesis_cylinder() -> Geometry {

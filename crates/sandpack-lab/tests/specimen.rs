@@ -27,16 +27,7 @@ use sandpack_lab::gsd::{Geometry, Gsd, GsdError};
 use sandpack_lab::specimen::*;
 
 fn sand() -> Gsd {
-    Gsd::from_bins(
-        &[
-            (210e-6, 0.11),
-            (297e-6, 0.24),
-            (420e-6, 0.36),
-            (500e-6, 0.29),
-        ],
-        0.0,
-    )
-    .unwrap()
+    Gsd::from_bins(&sandpack_lab::gsd::MEDIUM_OTTAWA, 0.0).unwrap()
 }
 
 fn cuboid() -> Geometry {
