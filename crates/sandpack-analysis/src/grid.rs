@@ -4,14 +4,14 @@
 
 use sandpack_pack::grid::{self, Cells};
 
-pub(crate) struct CellGrid(grid::CellGrid);
+pub(crate) struct RangeGrid(grid::CellGrid);
 
-impl CellGrid {
+impl RangeGrid {
     /// A grid of cubic cells of side at least `cell` over `points` (indices
     /// `0..points.len()`); the side grows so that there are at most 4 cells a point.
     pub(crate) fn new(points: &[[f64; 3]], cell: f64) -> Self {
         let cells = Cells::around(points, cell, 4 * points.len() + 64);
-        CellGrid(grid::CellGrid::new(cells, points))
+        RangeGrid(grid::CellGrid::new(cells, points))
     }
 
     /// Calls `f(index)` for every point that may lie in `[lo, hi]` (a superset: whole cells),

@@ -19,7 +19,7 @@ use rayon::prelude::*;
 use sandpack_pack::{Boundary, Pack, Snapshot};
 use serde::Serialize;
 
-use crate::grid::CellGrid;
+use crate::grid::RangeGrid;
 use crate::{AnalysisError, Axis, Result, check_boundary, check_positive};
 
 /// The homogeneous deformation between two boundary boxes.
@@ -266,7 +266,7 @@ pub fn d2min(field: &DisplacementField, cutoff: f64, mean_diameter: f64) -> Resu
     check_positive("mean_diameter", mean_diameter)?;
     let x0 = &field.reference;
     let x1 = &field.current;
-    let grid = CellGrid::new(x0, cutoff);
+    let grid = RangeGrid::new(x0, cutoff);
     let c2 = cutoff * cutoff;
     let res: Vec<(Option<f64>, u32)> = (0..x0.len())
         .into_par_iter()

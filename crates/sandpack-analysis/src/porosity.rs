@@ -18,7 +18,7 @@ use rayon::prelude::*;
 use sandpack_pack::{Boundary, Pack};
 use serde::Serialize;
 
-use crate::grid::CellGrid;
+use crate::grid::RangeGrid;
 use crate::volume::{Lens, lens, sphere_box_volume};
 use crate::{AnalysisError, Axis, Result, check_boundary, check_positive, window_centres};
 
@@ -42,9 +42,9 @@ pub struct BoxPorosity {
 pub struct PorosityIndex<'a> {
     pack: &'a Pack,
     r_max: f64,
-    spheres: CellGrid,
+    spheres: RangeGrid,
     lenses: Vec<Lens>,
-    lens_grid: CellGrid,
+    lens_grid: RangeGrid,
     lens_r_max: f64,
 }
 
@@ -59,7 +59,7 @@ impl<'a> PorosityIndex<'a> {
             });
         }
         let r_max = pack.r_max();
-        let spheres = CellGrid::new(&pack.centres, 2.0 * r_max);
+        let spheres = RangeGrid::new(&pack.centres, 2.0 * r_max);
         let per_sphere: Vec<Vec<Lens>> = (0..pack.len())
             .into_par_iter()
             .map(|i| {
@@ -84,7 +84,7 @@ impl<'a> PorosityIndex<'a> {
         let lenses: Vec<Lens> = per_sphere.into_iter().flatten().collect();
         let lens_r_max = lenses.iter().map(|l| l.bound_radius).fold(0.0, f64::max);
         let centroids: Vec<[f64; 3]> = lenses.iter().map(|l| l.centroid).collect();
-        let lens_grid = CellGrid::new(&centroids, 2.0 * r_max);
+        let lens_grid = RangeGrid::new(&centroids, 2.0 * r_max);
         Ok(PorosityIndex {
             pack,
             r_max,

@@ -12,7 +12,7 @@ use rayon::prelude::*;
 use sandpack_pack::{Boundary, ContactRecord, Other};
 use serde::{Deserialize, Serialize};
 
-use crate::grid::CellGrid;
+use crate::grid::RangeGrid;
 use crate::{AnalysisError, Axis, Result, check_boundary, check_positive, window_centres};
 
 /// How a contact is judged to be at the Coulomb limit.
@@ -178,7 +178,7 @@ pub fn sliding_map(
         .filter(|c| counted(c, spec.include_walls) && c.point.iter().all(|v| v.is_finite()))
         .collect();
     let points: Vec<[f64; 3]> = sel.iter().map(|c| c.point).collect();
-    let grid = CellGrid::new(&points, r);
+    let grid = RangeGrid::new(&points, r);
     let us =
         window_centres(boundary.lo[iu], boundary.hi[iu], 2.0 * r, spec.spacing).unwrap_or_default();
     let vs =
