@@ -108,14 +108,14 @@ fn check_mem(s: &str, what: &str) -> Result<String> {
 
 /// A submission checked before anything is written: `sbatch` found, resources resolved.
 #[derive(Debug, Clone)]
-pub struct Plan {
+pub struct SlurmPlan {
     pub sbatch: PathBuf,
     pub resources: Resources,
 }
 
 /// Finds `sbatch` on PATH and resolves the resources (flags over the study file over
 /// defaults), refusing bad values.
-pub fn check(args: &StudyArgs, file: &Resources) -> Result<Plan> {
+pub fn check(args: &StudyArgs, file: &Resources) -> Result<SlurmPlan> {
     let sbatch = find_on_path("sbatch").with_context(|| {
         "--slurm: no Slurm on PATH (`sbatch` not found). Run on a cluster's login node, load \
          its Slurm module, or run the study here without --slurm; nothing was written"
@@ -142,7 +142,7 @@ pub fn check(args: &StudyArgs, file: &Resources) -> Result<Plan> {
         }),
         account: file.account.clone(),
     };
-    Ok(Plan { sbatch, resources })
+    Ok(SlurmPlan { sbatch, resources })
 }
 
 fn find_on_path(program: &str) -> Result<PathBuf> {
@@ -162,7 +162,7 @@ fn sh(p: &Path) -> String {
 }
 
 /// Writes the scripts and submits the array of unfinished cases and the collecting job.
-pub fn submit(args: &StudyArgs, plan: &Plan, cases: &[Case]) -> Result<()> {
+pub fn submit(args: &StudyArgs, plan: &SlurmPlan, cases: &[Case]) -> Result<()> {
     let out = std::fs::canonicalize(&args.out)
         .with_context(|| format!("resolving {}", args.out.display()))?;
     let study = std::fs::canonicalize(&args.study)

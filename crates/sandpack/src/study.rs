@@ -188,8 +188,8 @@ pub fn plan(text: &str, dir: &Path, source: &str) -> Result<(String, Vec<Case>)>
     };
 
     // Every sweep is a list of alternatives; the study is their product.
-    type Plan = (Vec<String>, Vec<(String, toml::Value)>, Vec<String>);
-    let mut cases: Vec<Plan> = vec![(vec![], vec![], vec![])];
+    type CasePlan = (Vec<String>, Vec<(String, toml::Value)>, Vec<String>);
+    let mut cases: Vec<CasePlan> = vec![(vec![], vec![], vec![])];
     let sweeps = match root.remove("sweep") {
         None => vec![],
         Some(toml::Value::Array(a)) => a,
