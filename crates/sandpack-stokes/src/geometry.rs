@@ -17,6 +17,59 @@ use crate::StokesError;
 pub struct Lattice {
     pub n: [usize; 3],
     pub solid: Vec<bool>,
+    /// The exact grain surfaces behind the solid voxels, when known (spheres): the solver's
+    /// interpolated bounce-back places each wall where the link actually crosses the surface
+    /// instead of half-way between nodes (docs/stokes.md §2, "Walls").
+    pub surface: Option<Surface>,
+}
+
+/// Spheres in voxel units (voxel `(i, j, k)` has its centre at `(i + ½, j + ½, k + ½)`) and,
+/// per voxel, one sphere that contains its centre.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Surface {
+    /// Centre and radius, voxel units.
+    pub spheres: Vec<([f64; 3], f64)>,
+    /// Per voxel: an index into `spheres` of a sphere containing the voxel's centre, or
+    /// [`NO_SPHERE`] for fluid.
+    pub owner: Vec<u32>,
+}
+
+/// [`Surface::owner`] of a fluid voxel.
+pub const NO_SPHERE: u32 = u32::MAX;
+
+/// Where the link from the fluid node at voxel `p` along `d` (lattice units) first enters
+/// the spheres of the lattice's surface, as a fraction of the link in `[0, 1]`; `None` when no
+/// surface is known. The candidates are the owners of `p`'s solid neighbours (each taken at
+/// the periodic image next to `p`): the neighbour the link points at has a sphere that
+/// certainly crosses it, another one may cross it earlier near a contact.
+pub(crate) fn link_fraction(lat: &Lattice, p: [usize; 3], d: [i64; 3]) -> Option<f64> {
+    let s = lat.surface.as_ref()?;
+    let n = lat.n;
+    let x = p.map(|v| v as f64 + 0.5);
+    let dd = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]) as f64;
+    let mut best: Option<f64> = None;
+    for c in crate::lbm::C.iter().skip(1) {
+        let un = [0, 1, 2].map(|k| p[k] as i64 + c[k] as i64);
+        let w = [0, 1, 2].map(|k| un[k].rem_euclid(n[k] as i64) as usize);
+        let owner = s.owner[w[0] + n[0] * (w[1] + n[1] * w[2])];
+        if owner == NO_SPHERE {
+            continue;
+        }
+        let (c, r) = s.spheres[owner as usize];
+        let c = [0, 1, 2].map(|k| c[k] + (un[k] - w[k] as i64) as f64);
+        let e = [0, 1, 2].map(|k| x[k] - c[k]);
+        let b = d[0] as f64 * e[0] + d[1] as f64 * e[1] + d[2] as f64 * e[2];
+        let cc = e[0] * e[0] + e[1] * e[1] + e[2] * e[2] - r * r;
+        let disc = b * b - dd * cc;
+        if disc < 0.0 {
+            continue;
+        }
+        let t = (-b - disc.sqrt()) / dd;
+        if (0.0..=1.0).contains(&t) && best.is_none_or(|v| t < v) {
+            best = Some(t);
+        }
+    }
+    best
 }
 
 impl Lattice {
@@ -25,6 +78,7 @@ impl Lattice {
         Lattice {
             n,
             solid: vec![false; n[0] * n[1] * n[2]],
+            surface: None,
         }
     }
 
@@ -41,7 +95,11 @@ impl Lattice {
                     }
                 }
             });
-        Lattice { n, solid }
+        Lattice {
+            n,
+            solid,
+            surface: None,
+        }
     }
 
     pub fn len(&self) -> usize {
@@ -72,23 +130,75 @@ impl Lattice {
     pub fn mirrored(&self) -> Lattice {
         let [nx, ny, nz] = self.n;
         let src = |i: usize, n: usize| if i < n { i } else { 2 * n - 1 - i };
-        Lattice::from_fn([2 * nx, 2 * ny, 2 * nz], |x, y, z| {
+        let mut m = Lattice::from_fn([2 * nx, 2 * ny, 2 * nz], |x, y, z| {
             self.solid[self.index(src(x, nx), src(y, ny), src(z, nz))]
-        })
+        });
+        if let Some(s) = &self.surface {
+            // Sphere images, one set per octant (bit k set: reflected along axis k, centre
+            // coordinate c → 2n − c, the image of voxel i → 2n − 1 − i).
+            let count = s.spheres.len();
+            let mut spheres = Vec::with_capacity(8 * count);
+            for o in 0..8 {
+                for &(c, r) in &s.spheres {
+                    let c = [0, 1, 2].map(|k| {
+                        if o >> k & 1 == 1 {
+                            2.0 * self.n[k] as f64 - c[k]
+                        } else {
+                            c[k]
+                        }
+                    });
+                    spheres.push((c, r));
+                }
+            }
+            let mut owner = vec![NO_SPHERE; m.len()];
+            for z in 0..2 * nz {
+                for y in 0..2 * ny {
+                    for x in 0..2 * nx {
+                        let o = (x >= nx) as usize
+                            | ((y >= ny) as usize) << 1
+                            | ((z >= nz) as usize) << 2;
+                        let v = s.owner[self.index(src(x, nx), src(y, ny), src(z, nz))];
+                        if v != NO_SPHERE {
+                            owner[m.index(x, y, z)] = v + (o * count) as u32;
+                        }
+                    }
+                }
+            }
+            m.surface = Some(Surface { spheres, owner });
+        }
+        m
     }
 
     /// The box with its axes permuted: new axis `a` is old axis `perm[a]`. Used to check that
     /// the tensor permutes with the geometry.
     pub fn permuted(&self, perm: [usize; 3]) -> Lattice {
         let n = [self.n[perm[0]], self.n[perm[1]], self.n[perm[2]]];
-        Lattice::from_fn(n, |x, y, z| {
+        let old_of = |x: usize, y: usize, z: usize| {
             let new = [x, y, z];
             let mut old = [0; 3];
             for a in 0..3 {
                 old[perm[a]] = new[a];
             }
-            self.solid[self.index(old[0], old[1], old[2])]
-        })
+            self.index(old[0], old[1], old[2])
+        };
+        let mut p = Lattice::from_fn(n, |x, y, z| self.solid[old_of(x, y, z)]);
+        if let Some(s) = &self.surface {
+            let spheres = s
+                .spheres
+                .iter()
+                .map(|&(c, r)| ([c[perm[0]], c[perm[1]], c[perm[2]]], r))
+                .collect();
+            let mut owner = vec![NO_SPHERE; p.len()];
+            for z in 0..n[2] {
+                for y in 0..n[1] {
+                    for x in 0..n[0] {
+                        owner[p.index(x, y, z)] = s.owner[old_of(x, y, z)];
+                    }
+                }
+            }
+            p.surface = Some(Surface { spheres, owner });
+        }
+        p
     }
 }
 
@@ -239,11 +349,13 @@ pub fn voxelise(pack: &Pack, cube: &Cube) -> Lattice {
         }
     }
     let mut solid = vec![false; n * n * n];
+    let mut owner = vec![NO_SPHERE; n * n * n];
     solid
         .par_chunks_mut(n * n)
+        .zip(owner.par_chunks_mut(n * n))
         .zip(by_slab.par_iter())
         .enumerate()
-        .for_each(|(z, (slab, spheres))| {
+        .for_each(|(z, ((slab, own), spheres))| {
             let zc = lo[2] + (z as f64 + 0.5) * h;
             for &i in spheres {
                 let c = pack.centres[i];
@@ -260,19 +372,26 @@ pub fn voxelise(pack: &Pack, cube: &Cube) -> Lattice {
                 };
                 for y in y0..=y1 {
                     let dy = lo[1] + (y as f64 + 0.5) * h - c[1];
-                    let row = &mut slab[y * n..(y + 1) * n];
-                    for (x, v) in row.iter_mut().enumerate().take(x1 + 1).skip(x0) {
+                    for x in x0..=x1 {
                         let dx = lo[0] + (x as f64 + 0.5) * h - c[0];
                         if dx * dx + dy * dy + dz * dz <= r * r {
-                            *v = true;
+                            slab[y * n + x] = true;
+                            own[y * n + x] = i as u32;
                         }
                     }
                 }
             }
         });
+    let spheres = pack
+        .centres
+        .iter()
+        .zip(&pack.radii)
+        .map(|(c, &r)| ([0, 1, 2].map(|k| (c[k] - lo[k]) / h), r / h))
+        .collect();
     Lattice {
         n: [n, n, n],
         solid,
+        surface: Some(Surface { spheres, owner }),
     }
 }
 
@@ -324,8 +443,18 @@ pub fn spanning(lat: &Lattice) -> [bool; 3] {
 /// (the voxel-centre rule), for the Zick & Homsy check.
 pub fn sc_sphere_cell(n: usize, a: f64) -> Lattice {
     let c = 0.5 * n as f64;
-    Lattice::from_fn([n, n, n], |x, y, z| {
+    let mut lat = Lattice::from_fn([n, n, n], |x, y, z| {
         let d = [x, y, z].map(|i| i as f64 + 0.5 - c);
         d[0] * d[0] + d[1] * d[1] + d[2] * d[2] <= a * a
-    })
+    });
+    let owner = lat
+        .solid
+        .iter()
+        .map(|&s| if s { 0 } else { NO_SPHERE })
+        .collect();
+    lat.surface = Some(Surface {
+        spheres: vec![([c; 3], a)],
+        owner,
+    });
+    lat
 }

@@ -13,13 +13,18 @@
 //! - Body force `F` on fluid nodes, added to the antisymmetric part after collision,
 //!   `+3 w_q c_q·F`; the velocity is `u = Σ f_q c_q + F/2`. With a linear equilibrium this is
 //!   identical to Guo, Zheng & Shi (2002) forcing with the `(1 − ω⁻/2)` source weight.
-//! - Halfway bounce-back: a population that would stream into a solid node returns to its
-//!   node reversed in the same step.
+//! - Walls ([`WallRule`]): by default Ginzburg's central linear interpolation at the fraction
+//!   `δ` of each fluid–solid link where it crosses the exact grain surface
+//!   ([`Lattice::surface`]); its coefficients depend on `δ` only, so the steady solution stays
+//!   independent of `τ⁺` at fixed Λ. Halfway bounce-back (a population that would stream into
+//!   a solid node returns to its node reversed in the same step) on request, or when the
+//!   surface is not known.
 //!
 //! Storage is sparse: only fluid nodes, in blocks of [`BLOCK`] nodes; inside a block each
 //! direction is a contiguous run (structure of arrays), and a pull table gives for every node
-//! and direction the storage index to read (the upstream node's population, or the node's own
-//! reversed population at a wall). Populations are stored as deviations from the rest state
+//! and direction the storage index to read (the upstream node's population, the node's own
+//! reversed population at a halfway wall, or a slot past the populations that [`fill_walls`]
+//! writes before each step with an interpolated wall's three-term sum). Populations are stored as deviations from the rest state
 //! `f = w_q`, so single precision keeps its relative accuracy at any force scale.
 //!
 //! Threads split the blocks; every node's update depends only on the previous step, and
@@ -33,7 +38,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::StokesError;
-use crate::geometry::Lattice;
+use crate::geometry::{Lattice, link_fraction};
 
 /// Lattice velocities; `q` and `q + 1` (odd `q`) are opposite.
 pub const C: [[i8; 3]; 19] = [
@@ -99,6 +104,43 @@ impl std::str::FromStr for Precision {
     }
 }
 
+/// How a population that would stream from a fluid node into a solid node comes back
+/// (docs/stokes.md §2, "Walls"). The interpolated rules need the exact surfaces
+/// ([`Lattice::surface`]); a lattice without them is solved with halfway bounce-back.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum WallRule {
+    /// Ginzburg's central linear interpolation ("CLI", Ginzburg, Verhaeghe & d'Humières
+    /// 2008) at the fraction `δ` of the link where it crosses the surface.
+    #[default]
+    CentralLinear,
+    /// Halfway bounce-back: every wall half-way along its link, whatever the surface (the
+    /// voxel staircase).
+    BounceBack,
+}
+
+impl WallRule {
+    pub fn name(self) -> &'static str {
+        match self {
+            WallRule::CentralLinear => "central-linear",
+            WallRule::BounceBack => "bounce-back",
+        }
+    }
+}
+
+impl std::str::FromStr for WallRule {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "central-linear" => Ok(WallRule::CentralLinear),
+            "bounce-back" => Ok(WallRule::BounceBack),
+            o => Err(format!(
+                "wall rule '{o}' is not known; allowed: central-linear, bounce-back"
+            )),
+        }
+    }
+}
+
 /// Solver settings.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct SolverOptions {
@@ -116,6 +158,9 @@ pub struct SolverOptions {
     pub keep_unconverged: bool,
     /// Keep the velocity fields (for VTK output).
     pub keep_fields: bool,
+    /// Wall rule on the grain surfaces.
+    #[serde(default)]
+    pub walls: WallRule,
 }
 
 impl Default for SolverOptions {
@@ -128,6 +173,7 @@ impl Default for SolverOptions {
             precision: Precision::F32,
             keep_unconverged: false,
             keep_fields: false,
+            walls: WallRule::default(),
         }
     }
 }
@@ -205,6 +251,7 @@ pub struct LatticeSolution {
     /// Fluid-node updates per second, millions.
     pub mlups: f64,
     pub threads: usize,
+    pub walls: WallLinks,
     /// Per forcing, `ν u / F` at every voxel (0 in solid), voxel² units, when kept.
     pub fields: Option<Vec<Vec<[f32; 3]>>>,
 }
@@ -237,13 +284,47 @@ impl Real for f64 {
     }
 }
 
+/// The fluid–solid links of a lattice and how they were treated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct WallLinks {
+    pub rule: WallRule,
+    /// Links from a fluid node into a solid node.
+    pub links: usize,
+    /// Of those, treated by the interpolated rule at the surface's crossing.
+    pub interpolated: usize,
+    /// Of those, returned by halfway bounce-back although an interpolated rule was asked
+    /// for: no surface known, or the rule needs a second fluid node behind the first and
+    /// there is none (a gap of one node).
+    pub halfway: usize,
+}
+
 /// The fluid nodes, their blocks and the pull table.
 struct Topology {
     fluid: usize,
     /// Voxel index of each fluid node.
     voxel: Vec<u32>,
-    /// `src[18 b B + (q−1) len_b + l]`: storage index to pull direction `q` of node `b B + l`.
+    /// `src[18 b B + (q−1) len_b + l]`: storage index to pull direction `q` of node `b B + l`;
+    /// an interpolated wall link points past the `19 × fluid` populations, to slot
+    /// `19 fluid + i` that [`fill_walls`] writes from `wall_src[i]` and `wall_w[i]`.
     src: Vec<u32>,
+    wall_src: Vec<[u32; 3]>,
+    wall_w: Vec<[f64; 3]>,
+    walls: WallLinks,
+}
+
+/// Weights of the populations `[A, B, C]` whose sum returns from a wall at fraction `delta`
+/// of the link: `A` the node's own population towards the wall, `B` that of the fluid node
+/// behind it (away from the wall; absent when that node is solid), `C` the node's own
+/// population in the returning direction. Central linear interpolation,
+/// `A + κ (B − C)` with `κ = (1 − 2δ)/(1 + 2δ)`; `None` asks for halfway bounce-back.
+fn wall_weights(rule: WallRule, delta: f64, has_b: bool) -> Option<[f64; 3]> {
+    match rule {
+        WallRule::BounceBack => None,
+        WallRule::CentralLinear => has_b.then(|| {
+            let k = (1.0 - 2.0 * delta) / (1.0 + 2.0 * delta);
+            [1.0, k, -k]
+        }),
+    }
 }
 
 fn storage(node: usize, q: usize, fluid: usize) -> usize {
@@ -253,7 +334,7 @@ fn storage(node: usize, q: usize, fluid: usize) -> usize {
 }
 
 impl Topology {
-    fn new(lat: &Lattice) -> Result<Self, StokesError> {
+    fn new(lat: &Lattice, rule: WallRule) -> Result<Self, StokesError> {
         let total = lat.len();
         let fluid = lat.fluid_count();
         if fluid == 0 {
@@ -276,32 +357,100 @@ impl Topology {
         }
         let [nx, ny, nz] = lat.n;
         let mut src = vec![0u32; 18 * fluid];
-        src.par_chunks_mut(18 * BLOCK)
+        let rule = if lat.surface.is_some() {
+            rule
+        } else {
+            WallRule::BounceBack
+        };
+        // Per block: the wall links, as (slot in the block's table, sources, weights).
+        type BlockWalls = (usize, Vec<(usize, [u32; 3], [f64; 3])>);
+        let per_block: Vec<BlockWalls> = src
+            .par_chunks_mut(18 * BLOCK)
             .enumerate()
-            .for_each(|(b, chunk)| {
+            .map(|(b, chunk)| {
                 let len = chunk.len() / 18;
+                let mut links = 0;
+                let mut walls = Vec::new();
                 for l in 0..len {
                     let node = b * BLOCK + l;
                     let v = voxel[node] as usize;
                     let p = [v % nx, (v / nx) % ny, v / (nx * ny)];
-                    for q in 1..19 {
-                        // Pull from upstream x − c_q, periodic.
-                        let up = [0, 1, 2].map(|k| {
+                    let neighbour = |d: [i64; 3]| {
+                        let w = [0, 1, 2].map(|k| {
                             let n = [nx, ny, nz][k] as i64;
-                            (p[k] as i64 - C[q][k] as i64).rem_euclid(n) as usize
+                            (p[k] as i64 + d[k]).rem_euclid(n) as usize
                         });
-                        let u = id[up[0] + nx * (up[1] + ny * up[2])];
-                        let s = if u == u32::MAX {
-                            let opp = if q % 2 == 1 { q + 1 } else { q - 1 };
-                            storage(node, opp, fluid)
-                        } else {
-                            storage(u as usize, q, fluid)
+                        id[w[0] + nx * (w[1] + ny * w[2])]
+                    };
+                    for (q, cq) in C.iter().enumerate().skip(1) {
+                        let c = cq.map(|v| v as i64);
+                        // Pull from upstream x − c_q, periodic.
+                        let u = neighbour(c.map(|v| -v));
+                        let opp = if q % 2 == 1 { q + 1 } else { q - 1 };
+                        let slot = (q - 1) * len + l;
+                        if u != u32::MAX {
+                            chunk[slot] = storage(u as usize, q, fluid) as u32;
+                            continue;
+                        }
+                        links += 1;
+                        let own_out = storage(node, opp, fluid) as u32;
+                        chunk[slot] = own_out;
+                        if rule == WallRule::BounceBack {
+                            continue;
+                        }
+                        let Some(delta) = link_fraction(lat, p, c.map(|v| -v)) else {
+                            continue;
                         };
-                        chunk[(q - 1) * len + l] = s as u32;
+                        let behind = neighbour(c);
+                        if let Some(w) = wall_weights(rule, delta, behind != u32::MAX) {
+                            let b_src = if behind == u32::MAX {
+                                own_out
+                            } else {
+                                storage(behind as usize, opp, fluid) as u32
+                            };
+                            let c_src = storage(node, q, fluid) as u32;
+                            walls.push((slot, [own_out, b_src, c_src], w));
+                        }
                     }
                 }
+                (links, walls)
+            })
+            .collect();
+        let mut wall_src = Vec::new();
+        let mut wall_w = Vec::new();
+        let mut counts = WallLinks {
+            rule,
+            ..WallLinks::default()
+        };
+        for (b, (links, walls)) in per_block.into_iter().enumerate() {
+            counts.links += links;
+            for (slot, s, w) in walls {
+                src[18 * b * BLOCK + slot] = (19 * fluid + wall_src.len()) as u32;
+                wall_src.push(s);
+                wall_w.push(w);
+            }
+        }
+        counts.interpolated = wall_src.len();
+        counts.halfway = if rule == WallRule::BounceBack {
+            0
+        } else {
+            counts.links - counts.interpolated
+        };
+        if (19 * fluid + wall_src.len()) as u64 >= u32::MAX as u64 {
+            return Err(StokesError::TooLarge {
+                voxels: total as u64,
+                limit: (u32::MAX / 19) as u64,
+                memory_bytes: memory_estimate(fluid as u64, Precision::F32, false),
             });
-        Ok(Topology { fluid, voxel, src })
+        }
+        Ok(Topology {
+            fluid,
+            voxel,
+            src,
+            wall_src,
+            wall_w,
+            walls: counts,
+        })
     }
 }
 
@@ -326,6 +475,28 @@ struct Consts<T> {
     half_f: [f64; 3],
 }
 
+/// The populations returning from the interpolated walls, into the slots past the
+/// `19 × fluid` populations of `f` (post-collision values of the previous step).
+fn fill_walls<T: Real>(topo: &Topology, w: &[[T; 3]], f: &mut [T]) {
+    if w.is_empty() {
+        return;
+    }
+    let (head, tail) = f.split_at_mut(19 * topo.fluid);
+    let head = &*head;
+    tail.par_chunks_mut(4 * BLOCK)
+        .enumerate()
+        .for_each(|(c, out)| {
+            let base = c * 4 * BLOCK;
+            for (i, o) in out.iter_mut().enumerate() {
+                let s = topo.wall_src[base + i];
+                let w = w[base + i];
+                *o = w[0] * head[s[0] as usize]
+                    + w[1] * head[s[1] as usize]
+                    + w[2] * head[s[2] as usize];
+            }
+        });
+}
+
 /// One fused pull-stream + collide step from `f` into `g`. Returns per-block sums of
 /// (u_x, u_y, u_z, δρ) when `measure`.
 fn step<T: Real>(
@@ -335,7 +506,8 @@ fn step<T: Real>(
     k: &Consts<T>,
     measure: bool,
 ) -> Vec<[f64; 4]> {
-    g.par_chunks_mut(19 * BLOCK)
+    g[..19 * topo.fluid]
+        .par_chunks_mut(19 * BLOCK)
         .enumerate()
         .map(|(b, out)| {
             let len = out.len() / 19;
@@ -422,12 +594,15 @@ fn sum_blocks(parts: &[[f64; 4]]) -> [f64; 4] {
     s
 }
 
+/// One forcing's outcome and, when kept, the node velocities `u` (lattice units).
+type AxisRun = (Forcing, Option<Vec<[f64; 3]>>);
+
 fn run_axis<T: Real>(
     topo: &Topology,
     nodes: usize,
     axis: usize,
     opts: &SolverOptions,
-) -> Result<(Forcing, Option<Vec<[f64; 3]>>), StokesError> {
+) -> Result<AxisRun, StokesError> {
     let mut force_vec = [0.0; 3];
     force_vec[axis] = FORCE;
     let om_p = 1.0 / opts.tau_plus;
@@ -446,8 +621,10 @@ fn run_axis<T: Real>(
         force,
         half_f: force_vec.map(|v| 0.5 * v),
     };
-    let mut f = vec![T::ZERO; 19 * topo.fluid];
-    let mut g = vec![T::ZERO; 19 * topo.fluid];
+    let wall_w: Vec<[T; 3]> = topo.wall_w.iter().map(|w| w.map(T::of)).collect();
+    let slots = 19 * topo.fluid + wall_w.len();
+    let mut f = vec![T::ZERO; slots];
+    let mut g = vec![T::ZERO; slots];
     let nu = opts.viscosity();
     let scale = nu / (FORCE * nodes as f64);
     let mut prev: Option<[f64; 3]> = None;
@@ -461,6 +638,7 @@ fn run_axis<T: Real>(
     let mut last = [0.0; 4];
     while steps < opts.max_steps {
         let measure = (steps + 1) % opts.window == 0 || steps + 1 == opts.max_steps;
+        fill_walls(topo, &wall_w, &mut f);
         let parts = step(topo, &f, &mut g, &k, measure);
         std::mem::swap(&mut f, &mut g);
         steps += 1;
@@ -496,7 +674,10 @@ fn run_axis<T: Real>(
             tolerance: opts.tolerance,
         });
     }
-    let fields = opts.keep_fields.then(|| velocities(topo, &f, k.half_f));
+    let fields = opts.keep_fields.then(|| {
+        fill_walls(topo, &wall_w, &mut f);
+        velocities(topo, &f, k.half_f)
+    });
     Ok((
         Forcing {
             axis,
@@ -525,7 +706,7 @@ pub fn solve_axis(
             allowed: "0, 1 or 2".into(),
         });
     }
-    let topo = Topology::new(lat)?;
+    let topo = Topology::new(lat, opts.walls)?;
     let f = match opts.precision {
         Precision::F32 => run_axis::<f32>(&topo, lat.len(), axis, opts)?,
         Precision::F64 => run_axis::<f64>(&topo, lat.len(), axis, opts)?,
@@ -536,7 +717,7 @@ pub fn solve_axis(
 /// Solve the three forcings on `lat` (periodic in all directions).
 pub fn solve(lat: &Lattice, opts: &SolverOptions) -> Result<LatticeSolution, StokesError> {
     opts.validate()?;
-    let topo = Topology::new(lat)?;
+    let topo = Topology::new(lat, opts.walls)?;
     let t0 = Instant::now();
     let mut forcings = Vec::with_capacity(3);
     let mut fields = opts.keep_fields.then(Vec::new);
@@ -573,6 +754,7 @@ pub fn solve(lat: &Lattice, opts: &SolverOptions) -> Result<LatticeSolution, Sto
         solve_s,
         mlups: updates / solve_s.max(1e-9) / 1e6,
         threads: rayon::current_num_threads(),
+        walls: topo.walls,
         fields,
     })
 }

@@ -4,9 +4,12 @@
 //! [`permeability`]: a cube inside the pack is voxelised ([`geometry`], voxel centre inside a
 //! sphere ⇒ solid), optionally mirrored in each direction so that a non-periodic cut becomes
 //! periodic, and the pore-scale creeping flow is solved by a D3Q19 two-relaxation-time
-//! lattice Boltzmann with halfway bounce-back walls ([`lbm`]) under a uniform body force
+//! lattice Boltzmann ([`lbm`]) under a uniform body force
 //! along x, y and z in turn. The mean superficial velocities give the full tensor
-//! `k_ij = μ ⟨u_i⟩_j / f_j` ([`tensor`]), its principal values and axes.
+//! `k_ij = μ ⟨u_i⟩_j / f_j` ([`tensor`]), its principal values and axes. The walls are the
+//! exact sphere surfaces, met by interpolated bounce-back (Ginzburg's central linear
+//! interpolation) at the fraction of each fluid–solid link where it crosses a grain
+//! ([`WallRule`]; halfway bounce-back on request).
 //!
 //! Other geometries (validation shapes, micro-CT images) enter at [`lbm::solve`] with a
 //! [`Lattice`].
@@ -20,9 +23,12 @@ use std::time::Instant;
 use sandpack_pack::{Pack, PackError};
 use serde::{Deserialize, Serialize};
 
-pub use geometry::{Cube, CubeOptions, Lattice, sc_sphere_cell, spanning, voxelise};
+pub use geometry::{
+    Cube, CubeOptions, Lattice, NO_SPHERE, Surface, sc_sphere_cell, spanning, voxelise,
+};
 pub use lbm::{
-    Forcing, LatticeSolution, MAGIC, Precision, SolverOptions, memory_estimate, solve, solve_axis,
+    Forcing, LatticeSolution, MAGIC, Precision, SolverOptions, WallLinks, WallRule,
+    memory_estimate, solve, solve_axis,
 };
 pub use tensor::{PermeabilityTensor, axis_angle_deg, sym_eigen};
 
@@ -91,7 +97,7 @@ pub enum StokesError {
 /// How the cube's faces are joined.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "lowercase")]
-pub enum Boundary {
+pub enum CubeBoundary {
     /// Opposite faces joined as they are: grains cut by a face meet unrelated pore space on
     /// the other side, a thin disturbed layer; off-diagonal terms are kept.
     #[default]
@@ -101,12 +107,12 @@ pub enum Boundary {
     Mirrored,
 }
 
-impl std::str::FromStr for Boundary {
+impl std::str::FromStr for CubeBoundary {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {
         match s {
-            "periodic" => Ok(Boundary::Periodic),
-            "mirrored" => Ok(Boundary::Mirrored),
+            "periodic" => Ok(CubeBoundary::Periodic),
+            "mirrored" => Ok(CubeBoundary::Mirrored),
             o => Err(format!(
                 "boundary '{o}' is not known; allowed: periodic, mirrored"
             )),
@@ -122,7 +128,7 @@ pub const DEFAULT_MAX_VOXELS: u64 = 1 << 25;
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct StokesOptions {
     pub cube: CubeOptions,
-    pub boundary: Boundary,
+    pub boundary: CubeBoundary,
     pub solver: SolverOptions,
     /// Dynamic viscosity of the fluid, Pa·s (only converts k to a velocity per pressure
     /// gradient; k itself does not depend on it).
@@ -135,7 +141,7 @@ impl Default for StokesOptions {
     fn default() -> Self {
         StokesOptions {
             cube: CubeOptions::default(),
-            boundary: Boundary::Periodic,
+            boundary: CubeBoundary::Periodic,
             solver: SolverOptions::default(),
             viscosity_pa_s: 1.0e-3,
             max_voxels: DEFAULT_MAX_VOXELS,
@@ -167,7 +173,7 @@ pub struct StokesReport {
     pub method: String,
     pub spheres: usize,
     pub cube: Cube,
-    pub boundary: Boundary,
+    pub boundary: CubeBoundary,
     pub solid_rule: String,
     /// Lattice actually solved (2× the cube per side when mirrored).
     pub lattice: [usize; 3],
@@ -186,6 +192,8 @@ pub struct StokesReport {
     /// Set when a run that did not converge was kept.
     pub warning: Option<String>,
     pub forcings: Vec<ForcingReport>,
+    /// The wall rule used and how many fluid–solid links it treated.
+    pub walls: WallLinks,
     pub tensor: PermeabilityTensor,
     /// `k_max / k_min` of the principal values.
     pub anisotropy: f64,
@@ -198,13 +206,13 @@ pub struct StokesReport {
 /// Check the sizes of the cube before anything is allocated.
 pub fn check_size(
     cube: &Cube,
-    boundary: Boundary,
+    boundary: CubeBoundary,
     opts: &StokesOptions,
 ) -> Result<(), StokesError> {
     let n = cube.voxels as u64;
     let mult = match boundary {
-        Boundary::Periodic => 1,
-        Boundary::Mirrored => 8,
+        CubeBoundary::Periodic => 1,
+        CubeBoundary::Mirrored => 8,
     };
     let voxels = n.saturating_mul(n).saturating_mul(n).saturating_mul(mult);
     if voxels > opts.max_voxels || voxels >= u32::MAX as u64 / 19 {
@@ -263,8 +271,8 @@ pub fn permeability_with_fields(
         });
     }
     let lat = match opts.boundary {
-        Boundary::Periodic => cube_lat,
-        Boundary::Mirrored => cube_lat.mirrored(),
+        CubeBoundary::Periodic => cube_lat,
+        CubeBoundary::Mirrored => cube_lat.mirrored(),
     };
     let voxelise_s = t0.elapsed().as_secs_f64();
     let sol = solve(&lat, &opts.solver)?;
@@ -297,7 +305,13 @@ pub fn permeability_with_fields(
     });
     let p = tensor.principal_m2;
     let report = StokesReport {
-        method: "lattice Boltzmann D3Q19, two-relaxation-time (Λ = 3/16), halfway bounce-back, body force".into(),
+        method: format!(
+            "lattice Boltzmann D3Q19, two-relaxation-time (Λ = 3/16), {} walls, body force",
+            match sol.walls.rule {
+                WallRule::BounceBack => "halfway bounce-back",
+                WallRule::CentralLinear => "central linear-interpolation (Ginzburg)",
+            }
+        ),
         spheres: pack.len(),
         cube,
         boundary: opts.boundary,
@@ -325,8 +339,13 @@ pub fn permeability_with_fields(
                 mass_drift: f.mass_drift,
             })
             .collect(),
+        walls: sol.walls,
         tensor,
-        anisotropy: if p[2] > 0.0 { p[0] / p[2] } else { f64::INFINITY },
+        anisotropy: if p[2] > 0.0 {
+            p[0] / p[2]
+        } else {
+            f64::INFINITY
+        },
         viscosity_pa_s: opts.viscosity_pa_s,
         threads: sol.threads,
         mlups: sol.mlups,

@@ -3,7 +3,10 @@
 //! Homsy (1982), and the invariances (viscosity independence, axis permutation, isotropy,
 //! mass conservation, thread-count independence).
 
-use sandpack_stokes::{Lattice, Precision, SolverOptions, sc_sphere_cell, solve, solve_axis};
+use sandpack_stokes::{
+    Lattice, NO_SPHERE, Precision, SolverOptions, Surface, WallRule, sc_sphere_cell, solve,
+    solve_axis,
+};
 
 fn opts() -> SolverOptions {
     SolverOptions {
@@ -12,6 +15,85 @@ fn opts() -> SolverOptions {
         max_steps: 200_000,
         precision: Precision::F64,
         ..SolverOptions::default()
+    }
+}
+
+fn with_walls(o: SolverOptions, walls: WallRule) -> SolverOptions {
+    SolverOptions { walls, ..o }
+}
+
+/// Plates normal to z at `z0` and `z1` (voxel units, node centres at `k + ½`) in a box of
+/// `nz` layers, each plate the surface of a sphere of radius 10⁶ (flat to 10⁻⁶ voxel over the
+/// box), so the walls sit at any fraction of a link.
+fn offset_channel(nz: usize, z0: f64, z1: f64) -> Lattice {
+    let mut lat = Lattice::from_fn([2, 2, nz], |_, _, z| {
+        let zc = z as f64 + 0.5;
+        zc <= z0 || zc >= z1
+    });
+    let r = 1e6;
+    let spheres = vec![([1.0, 1.0, z0 - r], r), ([1.0, 1.0, z1 + r], r)];
+    let owner = (0..lat.len())
+        .map(|v| {
+            let zc = (v / 4) as f64 + 0.5;
+            if zc <= z0 {
+                0
+            } else if zc >= z1 {
+                1
+            } else {
+                NO_SPHERE
+            }
+        })
+        .collect();
+    lat.surface = Some(Surface { spheres, owner });
+    lat
+}
+
+/// Node velocities of plane Poiseuille flow between walls at any position against the
+/// parabola `u(z) = G (z − z0)(z1 − z) / 2μ`: largest error relative to the centre velocity.
+fn offset_channel_error(walls: WallRule, z0: f64, z1: f64) -> f64 {
+    let nz = (z1 + 1.0).ceil() as usize;
+    let lat = offset_channel(nz, z0, z1);
+    let o = SolverOptions {
+        keep_fields: true,
+        ..with_walls(opts(), walls)
+    };
+    let sol = solve(&lat, &o).unwrap();
+    let field = &sol.fields.as_ref().unwrap()[0];
+    let peak = (z1 - z0).powi(2) / 8.0;
+    let mut worst: f64 = 0.0;
+    for zi in 0..nz {
+        let z = zi as f64 + 0.5;
+        if z <= z0 || z >= z1 {
+            continue;
+        }
+        let exact = (z - z0) * (z1 - z) / 2.0;
+        let got = field[lat.index(0, 0, zi)][0] as f64;
+        worst = worst.max((got - exact).abs() / peak);
+    }
+    worst
+}
+
+#[test]
+fn interpolated_walls_place_a_plane_wall_anywhere() {
+    // Walls at fractions δ of the link from the last fluid node, channels of 6 and 12 nodes.
+    for d in [0.1, 0.25, 0.7, 0.9] {
+        let mut errs = Vec::new();
+        for nodes in [6.0, 12.0] {
+            let (z0, z1) = (1.5 - d, 0.5 + nodes + d);
+            let cli = offset_channel_error(WallRule::CentralLinear, z0, z1);
+            let bb = offset_channel_error(WallRule::BounceBack, z0, z1);
+            println!(
+                "δ = {d}, width {:.2}: largest node error / centre velocity: central-linear {cli:.2e}, bounce-back {bb:.2e}",
+                z1 - z0
+            );
+            assert!(cli < 0.5 * bb, "δ = {d}: {cli} vs bounce-back {bb}");
+            errs.push(cli);
+        }
+        // Second order: twice the width, at least three times smaller.
+        assert!(
+            errs[0] < 0.06 && errs[1] < errs[0] / 3.0,
+            "δ = {d}: {errs:?}"
+        );
     }
 }
 
@@ -95,23 +177,30 @@ fn plane_poiseuille_does_not_depend_on_viscosity() {
 #[test]
 fn irregular_pore_space_does_not_depend_on_viscosity() {
     let lat = irregular([16, 16, 16]);
-    let k: Vec<f64> = [1.0, 3.0]
-        .iter()
-        .map(|&tau| {
-            let o = SolverOptions {
-                tau_plus: tau,
-                ..opts()
-            };
-            solve_axis(&lat, &o, 0).unwrap().k_column[0]
-        })
-        .collect();
-    println!(
-        "irregular 16³: k(τ⁺ = 1) = {:.6}, k(τ⁺ = 3) = {:.6}, ratio − 1 = {:.2e}",
-        k[0],
-        k[1],
-        k[1] / k[0] - 1.0
-    );
-    assert!((k[1] / k[0] - 1.0).abs() < 2e-3, "{k:?}");
+    for walls in [
+        WallRule::CentralLinear,
+        WallRule::CentralLinear,
+        WallRule::BounceBack,
+    ] {
+        let k: Vec<f64> = [1.0, 3.0]
+            .iter()
+            .map(|&tau| {
+                let o = SolverOptions {
+                    tau_plus: tau,
+                    ..with_walls(opts(), walls)
+                };
+                solve_axis(&lat, &o, 0).unwrap().k_column[0]
+            })
+            .collect();
+        println!(
+            "irregular 16³, {}: k(τ⁺ = 1) = {:.6}, k(τ⁺ = 3) = {:.6}, ratio − 1 = {:.2e}",
+            walls.name(),
+            k[0],
+            k[1],
+            k[1] / k[0] - 1.0
+        );
+        assert!((k[1] / k[0] - 1.0).abs() < 2e-3, "{k:?}");
+    }
 }
 
 #[test]
@@ -153,49 +242,74 @@ fn radius(n: usize, c: f64) -> f64 {
     n as f64 * (3.0 * c / (4.0 * std::f64::consts::PI)).cbrt()
 }
 
-/// Cells of 32 voxels (sphere radius 6–16 voxels), f32 as in production. Measured errors
-/// (docs/stokes.md §4): +3.1, +5.0, +0.4, +2.9, +4.2, +5.5, +4.9 %: the staircase sphere
-/// with halfway bounce-back drags like a sphere about 0.1 voxel larger, and at high solid
-/// fraction K is steep in the radius (d ln K / d ln a ≈ 5 at c = 0.343). The bound here is
-/// the one this resolution meets, not the 2 % aimed at.
-#[test]
-fn simple_cubic_spheres_match_zick_homsy() {
-    let n = 32;
+/// Zick & Homsy's drag coefficients from cells of `n` voxels, f32 as in production:
+/// (c, K, relative error, steps) per solid fraction.
+fn zick_homsy_errors(n: usize, walls: WallRule) -> Vec<(f64, f64, f64, usize)> {
     let o = SolverOptions {
         precision: Precision::F32,
         tolerance: 1e-6,
+        walls,
         ..opts()
     };
-    for &(c, k_zh) in &ZICK_HOMSY {
-        let a = radius(n, c);
-        let f = solve_axis(&sc_sphere_cell(n, a), &o, 0).unwrap();
-        let k = drag_coefficient(n, a, f.k_column[0]);
-        let err = k / k_zh - 1.0;
-        println!(
-            "SC c = {c}: n = {n}, a = {a:.2} voxels, K = {k:.4}, Zick & Homsy {k_zh}, error {:+.2} %, {} steps",
-            100.0 * err,
-            f.steps
+    ZICK_HOMSY
+        .iter()
+        .map(|&(c, k_zh)| {
+            let a = radius(n, c);
+            let f = solve_axis(&sc_sphere_cell(n, a), &o, 0).unwrap();
+            let k = drag_coefficient(n, a, f.k_column[0]);
+            let err = k / k_zh - 1.0;
+            println!(
+                "SC c = {c:.4}, {}: n = {n}, a = {a:.2} voxels, K = {k:.4}, Zick & Homsy {k_zh}, error {:+.2} %, {} steps",
+                walls.name(),
+                100.0 * err,
+                f.steps
+            );
+            (c, k, err, f.steps)
+        })
+        .collect()
+}
+
+/// Interpolated bounce-back on the exact sphere surface: within 2 % of Zick & Homsy at every
+/// solid fraction from 0.027 to touching spheres (docs/stokes.md §4).
+#[test]
+fn simple_cubic_spheres_match_zick_homsy() {
+    for (c, k, err, _) in zick_homsy_errors(ZH_CELL, WallRule::CentralLinear) {
+        assert!(
+            err.abs() < 0.02,
+            "c = {c}: K = {k}, error {:+.2} %",
+            100.0 * err
         );
-        assert!(err.abs() < 0.06, "c = {c}: K = {k}, Z&H {k_zh}");
     }
 }
+
+/// The cell size of the Zick & Homsy test: sphere radius 3.7–10 voxels.
+const ZH_CELL: usize = 20;
 
 #[test]
 fn simple_cubic_tensor_is_isotropic_and_symmetric() {
     let n = 16;
     let lat = sc_sphere_cell(n, radius(n, 0.216));
-    let sol = solve(&lat, &opts()).unwrap();
-    let k = sol.k;
-    for i in 0..3 {
-        assert!((k[i][i] / k[0][0] - 1.0).abs() < 1e-9, "{k:?}");
-        for j in 0..3 {
-            if i != j {
-                assert!(k[i][j].abs() < 1e-9 * k[0][0], "{k:?}");
+    for walls in [WallRule::CentralLinear, WallRule::BounceBack] {
+        let sol = solve(&lat, &with_walls(opts(), walls)).unwrap();
+        let k = sol.k;
+        for i in 0..3 {
+            assert!((k[i][i] / k[0][0] - 1.0).abs() < 1e-9, "{k:?}");
+            for j in 0..3 {
+                if i != j {
+                    assert!(k[i][j].abs() < 1e-9 * k[0][0], "{k:?}");
+                }
             }
         }
-    }
-    for f in &sol.forcings {
-        assert!(f.mass_drift.abs() < 1e-12, "mass drift {}", f.mass_drift);
+        for f in &sol.forcings {
+            // Halfway bounce-back conserves mass exactly; the interpolated wall does not by
+            // construction, but its steady flow here leaks nothing measurable.
+            assert!(
+                f.mass_drift.abs() < 1e-12,
+                "{}: mass drift {}",
+                walls.name(),
+                f.mass_drift
+            );
+        }
     }
 }
 
@@ -221,19 +335,36 @@ fn irregular(n: [usize; 3]) -> Lattice {
             )
         })
         .collect();
-    Lattice::from_fn(n, |x, y, z| {
+    // Every sphere with its periodic images, so each solid voxel has an owner in its own frame.
+    let mut images = Vec::new();
+    for &(c, r) in &spheres {
+        for i in 0..27 {
+            let s = [i % 3, (i / 3) % 3, i / 9].map(|v| v as f64 - 1.0);
+            images.push(([0, 1, 2].map(|k| c[k] + s[k] * n[k] as f64), r));
+        }
+    }
+    let owner_of = |x: usize, y: usize, z: usize| {
         let p = [x as f64 + 0.5, y as f64 + 0.5, z as f64 + 0.5];
-        spheres.iter().any(|(c, r)| {
-            let mut d2 = 0.0;
-            for k in 0..3 {
-                // Periodic images.
-                let mut d = (p[k] - c[k]).abs();
-                d = d.min(n[k] as f64 - d);
-                d2 += d * d;
-            }
-            d2 <= r * r
+        images.iter().position(|(c, r)| {
+            (p[0] - c[0]).powi(2) + (p[1] - c[1]).powi(2) + (p[2] - c[2]).powi(2) <= r * r
         })
-    })
+    };
+    let mut lat = Lattice::from_fn(n, |x, y, z| owner_of(x, y, z).is_some());
+    let mut owner = vec![NO_SPHERE; lat.len()];
+    for z in 0..n[2] {
+        for y in 0..n[1] {
+            for x in 0..n[0] {
+                if let Some(i) = owner_of(x, y, z) {
+                    owner[lat.index(x, y, z)] = i as u32;
+                }
+            }
+        }
+    }
+    lat.surface = Some(Surface {
+        spheres: images,
+        owner,
+    });
+    lat
 }
 
 #[test]

@@ -3,8 +3,8 @@
 
 use sandpack_pack::Pack;
 use sandpack_stokes::{
-    Boundary, CubeOptions, SolverOptions, StokesError, StokesOptions, permeability, sc_sphere_cell,
-    solve_axis,
+    CubeBoundary, CubeOptions, SolverOptions, StokesError, StokesOptions, permeability,
+    sc_sphere_cell, solve_axis,
 };
 
 /// Random overlapping spheres (deterministic), radii 1–1.5 mm, in a 12 mm box.
@@ -96,7 +96,7 @@ fn all_solid_cube_is_refused() {
 fn mirrored_cube_has_a_diagonal_tensor() {
     let mut o = quick();
     o.cube.edge_m = Some(3e-3);
-    o.boundary = Boundary::Mirrored;
+    o.boundary = CubeBoundary::Mirrored;
     let r = permeability(&random_pack(150), &o).unwrap();
     assert_eq!(r.lattice, [24, 24, 24]);
     let k = r.tensor.k_raw_m2;
@@ -167,4 +167,36 @@ fn unconverged_run_is_an_error_or_a_labelled_result() {
     let r = permeability(&pack, &o).unwrap();
     assert!(!r.converged);
     assert!(r.warning.as_deref().unwrap().contains("NOT CONVERGED"));
+}
+
+#[test]
+fn closed_pore_space_is_refused_with_the_axes() {
+    // Simple-cubic spheres of radius 1.8 mm at spacing 2.4 mm: neighbours overlap enough to
+    // close every throat (the face centre is 1.70 mm from its four spheres) and leave only the
+    // isolated cavities at the cell centres.
+    let mut c = Vec::new();
+    for i in 0..6 {
+        for j in 0..6 {
+            for k in 0..6 {
+                c.push([i, j, k].map(|v| 1.2e-3 + 2.4e-3 * v as f64));
+            }
+        }
+    }
+    let n = c.len();
+    let pack = Pack::new(c, vec![1.8e-3; n]).unwrap();
+    let o = StokesOptions {
+        cube: CubeOptions {
+            centre_m: Some([7.2e-3; 3]),
+            edge_m: Some(4.8e-3),
+            voxel_m: Some(0.2e-3),
+            margin_m: None,
+        },
+        ..StokesOptions::default()
+    };
+    let e = permeability(&pack, &o).unwrap_err();
+    match &e {
+        StokesError::NotConnected { axes } => assert_eq!(axes, "x, y, z"),
+        other => panic!("{other:?}"),
+    }
+    assert!(e.to_string().contains("no connected pore path"), "{e}");
 }

@@ -1,7 +1,7 @@
 //! Convergence speed against τ⁺ and the kernel's throughput (run with `--ignored --nocapture`;
 //! the figures go to BENCHMARKS.md).
 
-use sandpack_stokes::{Precision, SolverOptions, sc_sphere_cell, solve_axis};
+use sandpack_stokes::{Precision, SolverOptions, WallRule, sc_sphere_cell, solve_axis};
 
 #[test]
 #[ignore]
@@ -30,7 +30,8 @@ fn steps_against_tau_plus() {
 }
 
 /// The resolution → error table of docs/stokes.md: Zick & Homsy's K at every solid fraction
-/// for cells of 16–32 voxels (sizes from `ZH_SIZES`, e.g. `16,24,32`).
+/// for cells of 16–32 voxels (sizes from `ZH_SIZES`, e.g. `16,24,32`; wall rules from
+/// `ZH_WALLS`, e.g. `central-linear,bounce-back`).
 #[test]
 #[ignore]
 fn zick_homsy_resolution_table() {
@@ -46,23 +47,32 @@ fn zick_homsy_resolution_table() {
     let sizes: Vec<usize> = std::env::var("ZH_SIZES")
         .map(|s| s.split(',').map(|v| v.parse().unwrap()).collect())
         .unwrap_or(vec![16, 24, 32]);
-    for n in sizes {
-        for (c, k_zh) in zh {
-            let a = n as f64 * (3.0 * c / (4.0 * std::f64::consts::PI)).cbrt();
-            let lat = sc_sphere_cell(n, a);
-            let o = SolverOptions {
-                tolerance: 1e-6,
-                window: 50,
-                ..SolverOptions::default()
-            };
-            let f = solve_axis(&lat, &o, 0).unwrap();
-            let k = (n as f64).powi(3) / (6.0 * std::f64::consts::PI * a * f.k_column[0]);
-            println!(
-                "n = {n:2}, c = {c:6}, a = {a:5.2} voxels, voxel solid fraction {:.4}, K = {k:.4}, Z&H {k_zh}, error {:+.2} %, {} steps",
-                1.0 - lat.porosity(),
-                100.0 * (k / k_zh - 1.0),
-                f.steps
-            );
+    let rules: Vec<WallRule> = std::env::var("ZH_WALLS")
+        .map(|s| s.split(',').map(|v| v.parse().unwrap()).collect())
+        .unwrap_or(vec![WallRule::CentralLinear]);
+    for walls in rules {
+        for n in sizes.iter().copied() {
+            for (c, k_zh) in zh {
+                let a = n as f64 * (3.0 * c / (4.0 * std::f64::consts::PI)).cbrt();
+                let lat = sc_sphere_cell(n, a);
+                let o = SolverOptions {
+                    tolerance: 1e-6,
+                    window: 50,
+                    walls,
+                    ..SolverOptions::default()
+                };
+                let t = std::time::Instant::now();
+                let f = solve_axis(&lat, &o, 0).unwrap();
+                let k = (n as f64).powi(3) / (6.0 * std::f64::consts::PI * a * f.k_column[0]);
+                println!(
+                    "{:14} n = {n:2}, {:.2} s, c = {c:6}, a = {a:5.2} voxels, voxel solid fraction {:.4}, K = {k:.4}, Z&H {k_zh}, error {:+.2} %, {} steps",
+                    walls.name(),
+                    t.elapsed().as_secs_f64(),
+                    1.0 - lat.porosity(),
+                    100.0 * (k / k_zh - 1.0),
+                    f.steps
+                );
+            }
         }
     }
 }

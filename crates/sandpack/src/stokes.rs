@@ -8,7 +8,7 @@
 
 use anyhow::{Context, Result};
 use sandpack_stokes::{
-    Boundary, CubeOptions, Precision, SolverOptions, StokesOptions, StokesReport,
+    CubeBoundary, CubeOptions, Precision, SolverOptions, StokesOptions, StokesReport, WallRule,
 };
 use std::io::Write;
 use std::path::Path;
@@ -46,6 +46,10 @@ pub struct StokesArgs {
     /// Stokes: symmetric relaxation time τ⁺ (k does not depend on it; it sets the speed).
     #[arg(long, default_value_t = sandpack_stokes::lbm::DEFAULT_TAU_PLUS)]
     pub tau_plus: f64,
+    /// Stokes: wall rule on the grain surfaces: `central-linear` (interpolated bounce-back at
+    /// the exact sphere surface) or `bounce-back` (halfway, the voxel staircase).
+    #[arg(long, default_value = "central-linear")]
+    pub walls: String,
     /// Stokes: population precision, `f32` or `f64`.
     #[arg(long, default_value = "f32")]
     pub precision: String,
@@ -97,10 +101,14 @@ pub fn options(args: &StokesArgs) -> Result<StokesOptions> {
             .transpose()?,
         margin_m: None,
     };
-    let boundary: Boundary = args
+    let boundary: CubeBoundary = args
         .boundary
         .parse()
         .map_err(|e: String| anyhow::anyhow!("--boundary: {e}"))?;
+    let walls: WallRule = args
+        .walls
+        .parse()
+        .map_err(|e: String| anyhow::anyhow!("--walls: {e}"))?;
     let precision: Precision = args
         .precision
         .parse()
@@ -137,6 +145,7 @@ pub fn options(args: &StokesArgs) -> Result<StokesOptions> {
             precision,
             keep_unconverged: args.allow_unconverged,
             keep_fields: args.vtk,
+            walls,
         },
         max_voxels: args.max_voxels,
         ..StokesOptions::default()
@@ -193,8 +202,8 @@ pub fn print_report(r: &StokesReport) {
         c.voxel_m * 1e6,
         c.voxels,
         match r.boundary {
-            Boundary::Periodic => "periodic",
-            Boundary::Mirrored => "mirrored",
+            CubeBoundary::Periodic => "periodic",
+            CubeBoundary::Mirrored => "mirrored",
         },
         r.lattice[0],
         r.lattice[1],
@@ -204,6 +213,13 @@ pub fn print_report(r: &StokesReport) {
     if let Some(w) = &r.warning {
         println!("WARNING: {w}");
     }
+    println!(
+        "walls: {} on {} fluid-solid links ({} interpolated, {} halfway)",
+        r.walls.rule.name(),
+        r.walls.links,
+        r.walls.interpolated,
+        r.walls.halfway
+    );
     println!(
         "steps x/y/z {}/{}/{}, last relative change {:.1e} (tolerance {:.1e} per {} steps); {:.1} s, {:.1} MLUPS on {} threads",
         r.forcings[0].steps,
