@@ -235,6 +235,26 @@ pub fn pore_void_volume(v: [[f64; 3]; 4], r: [f64; 4]) -> f64 {
     (tet_volume(v) - solid).max(0.0)
 }
 
+/// Void area of a face triangle (vertices at the three sphere centres) and the length of the
+/// sphere arcs bounding it: the triangle minus the three sectors `θ_i R_i² / 2` (θ_i the
+/// interior angle at vertex i), arcs `θ_i R_i`. Overlaps of the sectors (overlapping
+/// spheres) are not corrected; the area is clamped at zero.
+pub fn face_void(c: [[f64; 3]; 3], r: [f64; 3]) -> (f64, f64) {
+    let area = 0.5 * norm(cross(sub(c[1], c[0]), sub(c[2], c[0])));
+    let mut sectors = 0.0;
+    let mut arcs = 0.0;
+    for i in 0..3 {
+        let (a, b) = (sub(c[(i + 1) % 3], c[i]), sub(c[(i + 2) % 3], c[i]));
+        let cos = (dot(a, b) / (norm(a) * norm(b))).clamp(-1.0, 1.0);
+        let theta = cos.acos();
+        if theta.is_finite() {
+            sectors += 0.5 * theta * r[i] * r[i];
+            arcs += theta * r[i];
+        }
+    }
+    ((area - sectors).max(0.0), arcs)
+}
+
 #[cfg(test)]
 mod tests {
     //! Closed forms of docs/physics.md §10.2–10.3: three mutually tangent equal spheres leave a
@@ -333,24 +353,4 @@ mod tests {
         let got = pore_void_volume(v, [r; 4]);
         assert!((got - (vt - 4.0 * om * r * r * r / 3.0)).abs() < 1e-12);
     }
-}
-
-/// Void area of a face triangle (vertices at the three sphere centres) and the length of the
-/// sphere arcs bounding it: the triangle minus the three sectors `θ_i R_i² / 2` (θ_i the
-/// interior angle at vertex i), arcs `θ_i R_i`. Overlaps of the sectors (overlapping
-/// spheres) are not corrected; the area is clamped at zero.
-pub fn face_void(c: [[f64; 3]; 3], r: [f64; 3]) -> (f64, f64) {
-    let area = 0.5 * norm(cross(sub(c[1], c[0]), sub(c[2], c[0])));
-    let mut sectors = 0.0;
-    let mut arcs = 0.0;
-    for i in 0..3 {
-        let (a, b) = (sub(c[(i + 1) % 3], c[i]), sub(c[(i + 2) % 3], c[i]));
-        let cos = (dot(a, b) / (norm(a) * norm(b))).clamp(-1.0, 1.0);
-        let theta = cos.acos();
-        if theta.is_finite() {
-            sectors += 0.5 * theta * r[i] * r[i];
-            arcs += theta * r[i];
-        }
-    }
-    ((area - sectors).max(0.0), arcs)
 }

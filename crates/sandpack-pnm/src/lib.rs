@@ -179,27 +179,27 @@ impl Default for PermOptions {
 
 /// The K0 that normalises the ellipsoid fit.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub enum Reference {
+pub enum K0Reference {
     /// One isotropic value, m² (the sphere fit of a reference pack).
     Isotropic(f64),
     /// One value per region, m² (normalise direction by direction).
     Directional(Vec<f64>),
 }
 
-impl Reference {
+impl K0Reference {
     /// Direction-by-direction reference from an earlier report (e.g. the undeformed pack).
-    pub fn directional_from(report: &PermeabilityReport) -> Reference {
-        Reference::Directional(report.directions.iter().map(|d| d.k_m2).collect())
+    pub fn directional_from(report: &PermeabilityReport) -> K0Reference {
+        K0Reference::Directional(report.directions.iter().map(|d| d.k_m2).collect())
     }
     /// Isotropic reference from an earlier report's sphere fit.
-    pub fn isotropic_from(report: &PermeabilityReport) -> Reference {
-        Reference::Isotropic(report.sphere.k_iso)
+    pub fn isotropic_from(report: &PermeabilityReport) -> K0Reference {
+        K0Reference::Isotropic(report.sphere.k_iso)
     }
 }
 
 /// Seconds per stage.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
-pub struct Timings {
+pub struct PermTimings {
     pub tessellation_s: f64,
     pub network_s: f64,
     /// Symbolic analysis plus the 29 factorisations and solves.
@@ -245,7 +245,7 @@ pub struct PermeabilityReport {
     /// reference's sphere fit. `None` without a reference.
     #[serde(default)]
     pub tensor_k_over_k0: Option<[f64; 3]>,
-    pub timings: Timings,
+    pub timings: PermTimings,
 }
 
 /// Geometry for visualisation (VTK): pore points and throat lines.
@@ -350,7 +350,7 @@ pub fn control_volume(pack: &Pack, opts: &PermOptions) -> Result<ControlVolume, 
 pub fn build_network(
     pack: &Pack,
     opts: &PermOptions,
-) -> Result<(Network, NetworkStats, ControlVolume, Timings), PnmError> {
+) -> Result<(Network, NetworkStats, ControlVolume, PermTimings), PnmError> {
     check_pack(pack)?;
     let cv = control_volume(pack, opts)?;
     let t0 = Instant::now();
@@ -358,10 +358,10 @@ pub fn build_network(
     let tessellation_s = t0.elapsed().as_secs_f64();
     let t1 = Instant::now();
     let (net, stats) = network_from_tessellation(pack, &tess.tets, &tess.neighbors, &cv, opts);
-    let timings = Timings {
+    let timings = PermTimings {
         tessellation_s,
         network_s: t1.elapsed().as_secs_f64(),
-        ..Timings::default()
+        ..PermTimings::default()
     };
     Ok((net, stats, cv, timings))
 }
@@ -376,7 +376,7 @@ pub fn analyze(pack: &Pack, opts: &PermOptions) -> Result<PermeabilityReport, Pn
 /// specimen).
 pub fn analyze_with_reference(
     pack: &Pack,
-    reference_k0: &Reference,
+    reference_k0: &K0Reference,
     opts: &PermOptions,
 ) -> Result<PermeabilityReport, PnmError> {
     run(pack, Some(reference_k0), opts)
@@ -402,7 +402,7 @@ pub fn network_geometry(
 /// Thesis ellipsoid and tensor fits of 58 directional values.
 pub fn fit_directions(
     directions: &[DirectionResult],
-    reference: Option<&Reference>,
+    reference: Option<&K0Reference>,
     viscosity: f64,
 ) -> Result<(SphereFit, Option<f64>, String, EllipsoidFit, TensorFit), PnmError> {
     let k: Vec<f64> = directions.iter().map(|d| d.k_m2).collect();
@@ -414,7 +414,7 @@ pub fn fit_directions(
             Some(sphere.k_iso),
             "self".into(),
         ),
-        Some(Reference::Isotropic(k0)) => {
+        Some(K0Reference::Isotropic(k0)) => {
             if !(k0.is_finite() && *k0 > 0.0) {
                 return Err(PnmError::InvalidOption {
                     field: "reference K0",
@@ -428,7 +428,7 @@ pub fn fit_directions(
                 "isotropic".into(),
             )
         }
-        Some(Reference::Directional(k0)) => {
+        Some(K0Reference::Directional(k0)) => {
             if k0.len() != k.len() {
                 return Err(PnmError::ReferenceLength {
                     got: k0.len(),
@@ -460,7 +460,7 @@ pub fn fit_directions(
 
 fn run(
     pack: &Pack,
-    reference: Option<&Reference>,
+    reference: Option<&K0Reference>,
     opts: &PermOptions,
 ) -> Result<PermeabilityReport, PnmError> {
     let t_all = Instant::now();
@@ -707,9 +707,9 @@ fn analyze_inner(
     let t_fit = Instant::now();
     let ref_k0 = reference.map(|(r, k0)| match k0 {
         K0Choice::PerDirection => {
-            Reference::Directional(r.directions.iter().map(|d| d.k_m2).collect())
+            K0Reference::Directional(r.directions.iter().map(|d| d.k_m2).collect())
         }
-        K0Choice::SphereFit => Reference::Isotropic(r.k_iso_m2),
+        K0Choice::SphereFit => K0Reference::Isotropic(r.k_iso_m2),
     });
     let (sphere, k0, kind, ellipsoid, tensor) =
         fit_directions(&dir.directions, ref_k0.as_ref(), opts.solve.viscosity_pa_s)?;
@@ -820,7 +820,7 @@ fn analyze_inner(
             set_kind,
         )?);
     }
-    let timings = Timings {
+    let timings = PermTimings {
         tessellation_s,
         network_s,
         solves_s,

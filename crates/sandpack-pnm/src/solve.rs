@@ -40,6 +40,19 @@ use serde::{Deserialize, Serialize};
 use crate::regions::{N_REGIONS, Region, equal_area_lower, region_of, regions};
 use crate::{ControlVolume, Network, PnmError};
 
+/// Floating-point type of the shared preconditioner's factor.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Precision {
+    #[allow(dead_code)]
+    F64,
+    F32,
+}
+
+/// The shared factor is only a preconditioner: conjugate gradients in f64 reach the same
+/// tolerance whatever its precision, and single precision halves the memory traffic of the
+/// triangular solves that dominate the iterations.
+const PRECONDITIONER: Precision = Precision::F32;
+
 /// Linear solver for the Kirchhoff systems.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -150,6 +163,9 @@ pub struct FlowField {
     /// part of the solve).
     pub flow_m3_per_s: Vec<f64>,
 }
+
+/// One direction's solve: the role of every pore, the unit potential, the excluded count.
+type Solved = (Vec<Role>, Vec<f64>, usize);
 
 #[derive(Clone, Copy, PartialEq, Eq)]
 enum Role {
@@ -566,7 +582,11 @@ impl<'a> Problem<'a> {
     }
 
     /// All directions by conjugate gradients preconditioned with one Cholesky factor of the
-    /// whole control-sphere Laplacian `L + ε diag(L)` (ε = 1e-9 grounds the constant mode).
+    /// whole control-sphere Laplacian `L + ε diag(L)` (ε grounds the constant mode: 1e-5 for
+    /// the single-precision factor, 1e-9 in double). The iterations, residuals and matrix
+    /// products are in double precision whatever the factor's, so the tolerance means the
+    /// same; the single-precision factor costs a few more iterations (57 against 53 on the
+    /// seed pack) and 15–25 % less time.
     ///
     /// Every direction's matrix is the principal submatrix `L_UU` of `L` on its free pores
     /// (a free pore's diagonal counts its throats to fixed pores too), and the preconditioner
@@ -580,7 +600,7 @@ impl<'a> Problem<'a> {
         symbolic: &SymbolicCholesky<usize>,
         tol: f64,
         max_iter: usize,
-    ) -> Result<(Vec<(Vec<Role>, Vec<f64>, usize)>, usize), PnmError> {
+    ) -> Result<(Vec<Solved>, usize), PnmError> {
         let n = self.global.len();
         let m = regs.len();
         // The Laplacian with all pores free.
@@ -592,33 +612,103 @@ impl<'a> Problem<'a> {
             deg[b] += g;
         }
         let mean_deg = deg.iter().sum::<f64>() / n.max(1) as f64;
+        // Grounds the constant mode; in single precision it must stay above the rounding.
+        let ground = match PRECONDITIONER {
+            Precision::F64 => 1e-9,
+            Precision::F32 => 1e-5,
+        };
         for i in 0..n {
             val[self.diag_slot[i]] = if deg[i] > 0.0 {
-                deg[i] * (1.0 + 1e-9)
+                deg[i] * (1.0 + ground)
             } else {
-                mean_deg.max(f64::MIN_POSITIVE)
+                // An isolated pore: any positive pivot (1 when every throat is closed, which
+                // the direction loop then reports as no flow path).
+                if mean_deg > 0.0 { mean_deg } else { 1.0 }
             };
         }
-        let a = SparseColMatRef::new(self.pattern.as_ref(), &val);
-        let mut l_values = vec![0.0; symbolic.len_val()];
-        let mut mem = MemBuffer::new(StackReq::any_of(&[
-            symbolic.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()),
-            symbolic.solve_in_place_scratch::<f64>(m.max(1), Par::Seq),
-        ]));
-        let stack = MemStack::new(&mut mem);
-        let llt = symbolic
-            .factorize_numeric_llt(
-                &mut l_values,
-                a,
-                Side::Lower,
-                LltRegularization::default(),
-                Par::Seq,
-                stack,
-                Default::default(),
-            )
-            .map_err(|e| PnmError::Solver {
-                message: format!("{e:?}"),
-            })?;
+        match PRECONDITIONER {
+            Precision::F64 => {
+                let a = SparseColMatRef::new(self.pattern.as_ref(), &val);
+                let mut l_values = vec![0.0f64; symbolic.len_val()];
+                let mut mem = MemBuffer::new(StackReq::any_of(&[
+                    symbolic.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()),
+                    symbolic.solve_in_place_scratch::<f64>(m.max(1), Par::Seq),
+                ]));
+                let llt = symbolic
+                    .factorize_numeric_llt(
+                        &mut l_values,
+                        a,
+                        Side::Lower,
+                        LltRegularization::default(),
+                        Par::Seq,
+                        MemStack::new(&mut mem),
+                        Default::default(),
+                    )
+                    .map_err(|e| PnmError::Solver {
+                        message: format!("{e:?}"),
+                    })?;
+                self.pcg_columns(regs, &deg, tol, max_iter, &mut |z: &mut [f64], k: usize| {
+                    llt.solve_in_place_with_conj(
+                        Conj::No,
+                        MatMut::from_column_major_slice_mut(z, n, k),
+                        Par::Seq,
+                        MemStack::new(&mut mem),
+                    )
+                })
+            }
+            Precision::F32 => {
+                let val32: Vec<f32> = val.iter().map(|&v| v as f32).collect();
+                let a = SparseColMatRef::new(self.pattern.as_ref(), &val32);
+                let mut l_values = vec![0.0f32; symbolic.len_val()];
+                let mut mem = MemBuffer::new(StackReq::any_of(&[
+                    symbolic.factorize_numeric_llt_scratch::<f32>(Par::Seq, Default::default()),
+                    symbolic.solve_in_place_scratch::<f32>(m.max(1), Par::Seq),
+                ]));
+                let llt = symbolic
+                    .factorize_numeric_llt(
+                        &mut l_values,
+                        a,
+                        Side::Lower,
+                        LltRegularization::default(),
+                        Par::Seq,
+                        MemStack::new(&mut mem),
+                        Default::default(),
+                    )
+                    .map_err(|e| PnmError::Solver {
+                        message: format!("{e:?}"),
+                    })?;
+                let mut z32 = vec![0.0f32; n * m];
+                self.pcg_columns(regs, &deg, tol, max_iter, &mut |z: &mut [f64], k: usize| {
+                    for (a, &b) in z32.iter_mut().zip(z.iter()) {
+                        *a = b as f32;
+                    }
+                    llt.solve_in_place_with_conj(
+                        Conj::No,
+                        MatMut::from_column_major_slice_mut(&mut z32[..n * k], n, k),
+                        Par::Seq,
+                        MemStack::new(&mut mem),
+                    );
+                    for (a, &b) in z.iter_mut().zip(z32.iter()) {
+                        *a = b as f64;
+                    }
+                })
+            }
+        }
+    }
+
+    /// The conjugate-gradient iterations of [`Problem::shared_pcg`], all directions together;
+    /// `precond(z, k)` applies the shared factor's solve to the first `k` columns of `z`
+    /// (`n × k`, column-major) in place.
+    fn pcg_columns(
+        &self,
+        regs: &[&Region],
+        deg: &[f64],
+        tol: f64,
+        max_iter: usize,
+        precond: &mut dyn FnMut(&mut [f64], usize),
+    ) -> Result<(Vec<Solved>, usize), PnmError> {
+        let n = self.global.len();
+        let m = regs.len();
         let off: Vec<(usize, usize, f64)> =
             self.throats.iter().map(|&(a, b, g, _)| (a, b, g)).collect();
         // L p for p zero off the free set, kept on the free set.
@@ -702,37 +792,38 @@ impl<'a> Problem<'a> {
             for (j, &c) in active.iter().enumerate() {
                 z[j * n..(j + 1) * n].copy_from_slice(&cols[c].r);
             }
-            llt.solve_in_place_with_conj(
-                Conj::No,
-                MatMut::from_column_major_slice_mut(&mut z[..n * k], n, k),
-                Par::Seq,
-                MemStack::new(&mut mem),
-            );
+            precond(&mut z[..n * k], k);
             for (j, &c) in active.iter().enumerate() {
                 let col = &mut cols[c];
                 let zc = &mut z[j * n..(j + 1) * n];
-                for i in 0..n {
-                    if !col.free[i] {
-                        zc[i] = 0.0;
+                for (zi, &free) in zc.iter_mut().zip(&col.free) {
+                    if !free {
+                        *zi = 0.0;
                     }
                 }
                 let rz_new = dot(&col.r, zc);
                 let beta = if iter == 0 { 0.0 } else { rz_new / col.rz };
                 col.rz = rz_new;
-                for i in 0..n {
-                    col.p[i] = zc[i] + beta * col.p[i];
+                for (pi, &zi) in col.p.iter_mut().zip(zc.iter()) {
+                    *pi = zi + beta * *pi;
                 }
                 matvec(&col.free, &col.p, &mut ap);
                 let pap = dot(&col.p, &ap);
-                if !(pap > 0.0) {
+                // Not `pap <= 0.0`: a NaN must stop the column too.
+                if pap.is_nan() || pap <= 0.0 {
                     // Exact solution reached (or breakdown): nothing left to reduce.
                     col.done = true;
                     continue;
                 }
                 let alpha = col.rz / pap;
-                for i in 0..n {
-                    col.x[i] += alpha * col.p[i];
-                    col.r[i] -= alpha * ap[i];
+                for ((xi, ri), (&pi, &api)) in col
+                    .x
+                    .iter_mut()
+                    .zip(col.r.iter_mut())
+                    .zip(col.p.iter().zip(&ap))
+                {
+                    *xi += alpha * pi;
+                    *ri -= alpha * api;
                 }
                 col.res = dot(&col.r, &col.r).sqrt() / col.bnorm;
                 if col.res <= tol {
@@ -745,9 +836,9 @@ impl<'a> Problem<'a> {
             .into_iter()
             .map(|c| {
                 let mut u = c.x;
-                for i in 0..n {
-                    if c.role[i] != Role::Free {
-                        u[i] = c.fixed[i];
+                for ((ui, role), &fixed) in u.iter_mut().zip(&c.role).zip(&c.fixed) {
+                    if *role != Role::Free {
+                        *ui = fixed;
                     }
                 }
                 (c.role, u, c.excluded)

@@ -224,10 +224,10 @@ impl Principal {
     }
     fn tensor(&self) -> [[f64; 3]; 3] {
         let mut m = [[0.0; 3]; 3];
-        for k in 0..3 {
-            for i in 0..3 {
-                for j in 0..3 {
-                    m[i][j] += self.values[k] * self.axes[k][i] * self.axes[k][j];
+        for (value, axis) in self.values.iter().zip(&self.axes) {
+            for (row, &ai) in m.iter_mut().zip(axis) {
+                for (mij, &aj) in row.iter_mut().zip(axis) {
+                    *mij += value * ai * aj;
                 }
             }
         }
@@ -384,9 +384,10 @@ fn stats(samples: &[Principal], failed: usize) -> PrincipalStats {
         ci95[k] = [percentile(&v, 0.025), percentile(&v, 0.975)];
         let mut t = [[0.0; 3]; 3];
         for s in samples {
-            for i in 0..3 {
-                for j in 0..3 {
-                    t[i][j] += s.axes[k][i] * s.axes[k][j];
+            let a = s.axes[k];
+            for (row, &ai) in t.iter_mut().zip(&a) {
+                for (tij, &aj) in row.iter_mut().zip(&a) {
+                    *tij += ai * aj;
                 }
             }
         }

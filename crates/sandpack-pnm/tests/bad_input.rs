@@ -1,11 +1,12 @@
 //! Bad input gives a clear error, never a panic: fewer than 5 spheres, all centres coplanar,
 //! a NaN coordinate, two identical centres, a control sphere larger than the pack, a
-//! malformed network. Each case checks the error variant and the values it carries.
+//! malformed network, a network with no open path. Each case checks the error variant and the values it carries.
 mod common;
 
 use sandpack_pack::Pack;
 use sandpack_pnm::{
-    ControlVolume, Network, PermOptions, PnmError, SolveOptions, analyze, directional_permeability,
+    ControlVolume, Network, PermOptions, PnmError, SolveOptions, SolverKind, analyze,
+    directional_permeability,
 };
 
 fn unchecked(centres: Vec<[f64; 3]>, radii: Vec<f64>) -> Pack {
@@ -121,4 +122,24 @@ fn malformed_networks() {
         directional_permeability(&net, &cv, &SolveOptions::default()),
         Err(PnmError::EmptyRegion { .. })
     ));
+}
+
+#[test]
+fn network_with_no_open_path_is_refused() {
+    // Every throat closed (zero conductance): no region's inlet reaches its outlet.
+    let net = common::cubic_lattice(8, 1.0, [0.0; 3]);
+    let cv = ControlVolume {
+        centre: [0.0; 3],
+        radius: 7.5,
+        shell: 1.5,
+    };
+    for solver in [SolverKind::Cholesky, SolverKind::SHARED_PCG] {
+        let opts = SolveOptions {
+            solver,
+            ..SolveOptions::default()
+        };
+        let e = directional_permeability(&net, &cv, &opts).unwrap_err();
+        assert!(matches!(e, PnmError::NoFlowPath { .. }), "{e}");
+        assert!(e.to_string().contains("no open path"), "{e}");
+    }
 }

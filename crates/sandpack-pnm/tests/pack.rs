@@ -21,7 +21,7 @@
 mod common;
 
 use common::rsa_pack;
-use sandpack_pnm::{PermOptions, Reference, analyze, analyze_with_reference};
+use sandpack_pnm::{K0Reference, PermOptions, analyze, analyze_with_reference};
 
 const R: f64 = 1e-4;
 
@@ -93,7 +93,7 @@ fn affine_stretch_gains_most_along_z() {
         p.centroid(),
     );
     let rep =
-        analyze_with_reference(&stretched, &Reference::directional_from(&base), &opts).unwrap();
+        analyze_with_reference(&stretched, &K0Reference::directional_from(&base), &opts).unwrap();
     let mean_ratio = |axis: usize| {
         let v: Vec<f64> = rep
             .directions
