@@ -76,3 +76,82 @@ fn zick_homsy_resolution_table() {
         }
     }
 }
+
+/// The 128³ cube of the seed pack (issue 11: ≤ 10 min on two cores): run with
+/// `--ignored --nocapture seed_pack_128`, `STOKES_THREADS` (default 2), `STOKES_WALLS`.
+#[test]
+#[ignore]
+fn seed_pack_128_cube() {
+    use std::io::{BufRead, BufReader};
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../bench/seed_pack.txt.gz");
+    let f = std::fs::File::open(path).unwrap();
+    let mut c = Vec::new();
+    let mut r = Vec::new();
+    for line in BufReader::new(flate2::read::GzDecoder::new(f)).lines() {
+        let line = line.unwrap();
+        if line.trim_start().starts_with('#') {
+            continue;
+        }
+        let v: Vec<f64> = line
+            .split(|ch: char| ch.is_whitespace() || ch == ',')
+            .filter_map(|s| s.parse().ok())
+            .collect();
+        if v.len() >= 4 {
+            c.push([v[0], v[1], v[2]]);
+            r.push(v[3]);
+        }
+    }
+    let pack = sandpack_pack::Pack::new(c, r).unwrap();
+    let voxel = 2.0 * pack.r_min() / 10.0;
+    let walls: WallRule = std::env::var("STOKES_WALLS")
+        .map(|s| s.parse().unwrap())
+        .unwrap_or_default();
+    let threads: usize = std::env::var("STOKES_THREADS")
+        .map(|s| s.parse().unwrap())
+        .unwrap_or(2);
+    let o = sandpack_stokes::StokesOptions {
+        cube: sandpack_stokes::CubeOptions {
+            edge_m: Some(128.0 * voxel),
+            voxel_m: Some(voxel),
+            ..Default::default()
+        },
+        solver: SolverOptions {
+            walls,
+            ..SolverOptions::default()
+        },
+        ..Default::default()
+    };
+    let rep = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap()
+        .install(|| sandpack_stokes::permeability(&pack, &o).unwrap());
+    println!(
+        "seed pack, {} spheres, voxel {:.2} um, cube {:.3} mm, lattice {:?}, porosity {:.4}, fluid nodes {}, walls {:?}",
+        pack.len(),
+        voxel * 1e6,
+        rep.cube.edge_m * 1e3,
+        rep.lattice,
+        rep.porosity,
+        rep.fluid_nodes,
+        rep.walls
+    );
+    for f in &rep.forcings {
+        println!(
+            "  force {}: {} steps, change {:.1e}, converged {}, mass drift {:.1e}",
+            f.axis, f.steps, f.rel_change, f.converged, f.mass_drift
+        );
+    }
+    println!(
+        "principal k {:?} m², anisotropy {:.3}, axes {:?}, asymmetry {:.2e}; voxelise {:.2} s, solve {:.1} s, total {:.1} s, {:.1} MLUPS on {} threads",
+        rep.tensor.principal_m2,
+        rep.anisotropy,
+        rep.tensor.principal_axes,
+        rep.tensor.asymmetry,
+        rep.timings.voxelise_s,
+        rep.timings.solve_s,
+        rep.timings.total_s,
+        rep.mlups,
+        rep.threads
+    );
+}
