@@ -105,8 +105,8 @@ fn main() {
     );
     let e = &rep.ellipsoid;
     println!(
-        "√K ellipsoid (thesis): K/K0 = {:.4} {:.4} {:.4}, K = {:.4e} {:.4e} {:.4e} m², rms error {:.3}",
-        e.k_ratio[0], e.k_ratio[1], e.k_ratio[2], e.k_m2[0], e.k_m2[1], e.k_m2[2], e.rel_rms_error
+        "√K ellipsoid (thesis): K/K0 = {:.4} {:.4} {:.4}, K = {:?} m², rms error {:.3}",
+        e.k_ratio[0], e.k_ratio[1], e.k_ratio[2], e.k_m2, e.rel_rms_error
     );
     for k in 0..3 {
         println!(

@@ -41,8 +41,9 @@ pub struct EllipsoidFit {
     pub axes: [[f64; 3]; 3],
     /// Principal values of K/K0 (`semi_axes²`).
     pub k_ratio: [f64; 3],
-    /// Principal permeabilities `K0 · k_ratio`, m².
-    pub k_m2: [f64; 3],
+    /// Principal permeabilities `K0 · k_ratio`, m², when K0 is one value; `None` for a
+    /// per-direction K0 (the ratios have no single scale).
+    pub k_m2: Option<[f64; 3]>,
     /// Relative rms radial deviation of the points from the ellipsoid.
     pub rel_rms_error: f64,
 }
@@ -87,7 +88,11 @@ fn sorted_desc(vals: [f64; 3], vecs: [[f64; 3]; 3]) -> ([f64; 3], [[f64; 3]; 3])
 
 /// Ellipsoid through the points `ρ_d n_d` (`ρ_d = √(k_d/K0)`); `k0` converts the ratios back
 /// to m².
-pub fn ellipsoid_fit(dirs: &[[f64; 3]], rho: &[f64], k0: f64) -> Result<EllipsoidFit, PnmError> {
+pub fn ellipsoid_fit(
+    dirs: &[[f64; 3]],
+    rho: &[f64],
+    k0: Option<f64>,
+) -> Result<EllipsoidFit, PnmError> {
     if dirs.len() != rho.len() || dirs.len() < 6 {
         return Err(PnmError::Fit {
             what: "ellipsoid",
@@ -149,7 +154,7 @@ pub fn ellipsoid_fit(dirs: &[[f64; 3]], rho: &[f64], k0: f64) -> Result<Ellipsoi
         semi_axes: semi,
         axes: vecs,
         k_ratio: ratio,
-        k_m2: ratio.map(|r| r * k0),
+        k_m2: k0.map(|k0| ratio.map(|r| r * k0)),
         rel_rms_error: (err / n as f64).sqrt() / mean_r,
     })
 }
@@ -234,11 +239,11 @@ mod tests {
                     .sqrt()
             })
             .collect();
-        let f = ellipsoid_fit(&d, &rho, 2.0).unwrap();
+        let f = ellipsoid_fit(&d, &rho, Some(2.0)).unwrap();
         for (k, a) in axes.iter().enumerate() {
             assert!((f.semi_axes[k] - a).abs() < 1e-10, "{f:?}");
             assert!((f.axes[k][k].abs() - 1.0).abs() < 1e-10);
-            assert!((f.k_m2[k] - 2.0 * a * a).abs() < 1e-9);
+            assert!((f.k_m2.unwrap()[k] - 2.0 * a * a).abs() < 1e-9);
         }
         assert!(f.rel_rms_error < 1e-12);
     }

@@ -449,7 +449,7 @@ pub fn fit_directions(
             )
         }
     };
-    let ellipsoid = ellipsoid_fit(&dirs, &rho, k0.unwrap_or(1.0))?;
+    let ellipsoid = ellipsoid_fit(&dirs, &rho, k0)?;
     // Each opposite pair carries the same information; fit the solved half.
     let solved: Vec<&DirectionResult> = directions.iter().filter(|d| d.solved).collect();
     let grad: Vec<[f64; 3]> = solved.iter().map(|d| d.mean_neg_grad_pa_per_m).collect();

@@ -330,7 +330,7 @@ fn replicate(s: &SphereData, solved: &[usize], pick: &[usize], k0: K0Choice, mu:
     };
     let ellipsoid = rho.and_then(|rho| {
         if rho.iter().all(|v| v.is_finite() && *v > 0.0) {
-            ellipsoid_fit(&dirs, &rho, 1.0).ok().map(|e| Principal {
+            ellipsoid_fit(&dirs, &rho, None).ok().map(|e| Principal {
                 values: e.k_ratio,
                 axes: e.axes,
             })

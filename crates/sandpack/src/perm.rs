@@ -307,10 +307,14 @@ pub fn print_report(r: &PermeabilityReport, u: Option<&Uncertainty>) {
     );
     for k in 0..3 {
         let a = r.ellipsoid.axes[k];
+        // A per-direction K0 has no single value, so the ratio has no m² counterpart.
+        let k_m2 = match r.ellipsoid.k_m2 {
+            Some(v) => format!("K{} = {:.4e} m²  ", k + 1, v[k]),
+            None => String::new(),
+        };
         println!(
-            "  K{} = {:.4e} m²  K/K0 = {:.4}  axis ({:+.3}, {:+.3}, {:+.3})",
+            "  {k_m2}K{}/K0 = {:.4}  axis ({:+.3}, {:+.3}, {:+.3})",
             k + 1,
-            r.ellipsoid.k_m2[k],
             r.ellipsoid.k_ratio[k],
             a[0],
             a[1],

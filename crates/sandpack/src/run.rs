@@ -35,7 +35,7 @@ pub const DEFAULT_EXPERIMENT: &str = include_str!("../../../examples/quick.toml"
 /// Version of the run-state layout inside `checkpoint/state.bin` (6: the procedure keeps its
 /// lateral load in one place, the permeability reference carries its pack, failed analyses
 /// are recorded).
-const STATE_VERSION: u32 = 6;
+const STATE_VERSION: u32 = 7;
 
 /// Largest experiment file read, bytes (the shipped ones are a few kB).
 const MAX_EXPERIMENT_BYTES: u64 = 1 << 20;
@@ -103,7 +103,9 @@ pub struct PermEntry {
     pub k_iso_m2: f64,
     /// Principal values of K/K0 and their directions (thesis ellipsoid of √(K/K0)).
     pub k_over_k0: [f64; 3],
-    pub k_principal_m2: [f64; 3],
+    /// The same principal values times K0, m², when K0 is one value (the thesis's sphere fit,
+    /// or the state's own); `None` with a per-direction K0, which has no single value.
+    pub k_principal_m2: Option<[f64; 3]>,
     pub directions: [[f64; 3]; 3],
     /// 95 % intervals, axis cones and the isotropy test of both (several control spheres and
     /// a bootstrap over regions); `None` when the analysis ran without.
