@@ -33,6 +33,19 @@ fn column(csv: &str, name: &str) -> Vec<(String, f64)> {
         .collect()
 }
 
+/// `sandpack run` of the experiment `text` into `dir/out`, which must succeed; its output and
+/// `summary.json`.
+fn run_ok(dir: &Path, text: &str) -> (std::process::Output, serde_json::Value) {
+    let exp = dir.join("experiment.toml");
+    std::fs::write(&exp, text).unwrap();
+    let out = dir.join("out");
+    let o = sandpack(&["run", exp.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    ok(&o);
+    let summary =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    (o, summary)
+}
+
 #[test]
 fn run_and_resume_give_the_same_history() {
     let dir = tmp("resume");
@@ -204,7 +217,6 @@ fn a_checkpoint_of_another_layout_is_named_not_misread() {
 #[test]
 fn a_failed_permeability_analysis_is_reported_and_the_run_goes_on() {
     let dir = tmp("perm-fails");
-    let exp = dir.join("tiny.toml");
     // With the thesis's floater removal too: the specimen ends looser than the packing's
     // target porosity, as it should, and is accepted.
     let text = TINY
@@ -220,12 +232,7 @@ fn a_failed_permeability_analysis_is_reported_and_the_run_goes_on() {
         text, TINY,
         "the tiny experiment has a [permeability] table to change"
     );
-    std::fs::write(&exp, text).unwrap();
-    let out = dir.join("out");
-    let o = sandpack(&["run", exp.to_str().unwrap(), "--out", out.to_str().unwrap()]);
-    ok(&o);
-    let summary: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let (o, summary) = run_ok(&dir, &text);
     let errors = summary["permeability_errors"].as_array().unwrap();
     assert_eq!(errors.len(), 1, "{errors:?}");
     assert!(
@@ -246,7 +253,6 @@ fn a_failed_permeability_analysis_is_reported_and_the_run_goes_on() {
 #[test]
 fn a_narrow_specimen_keeps_one_control_sphere_through_every_snapshot() {
     let dir = tmp("perm-narrow");
-    let exp = dir.join("narrow.toml");
     let text = TINY
         .replace(
             "diameter = \"2.5 mm\", height = \"3.75 mm\"",
@@ -257,16 +263,12 @@ fn a_narrow_specimen_keeps_one_control_sphere_through_every_snapshot() {
             "[permeability]\nenabled = true",
         );
     assert!(text.contains("4 mm") && text.contains("enabled = true"));
-    std::fs::write(&exp, text).unwrap();
+    let (o, summary) = run_ok(&dir, &text);
     let out = dir.join("out");
-    let o = sandpack(&["run", exp.to_str().unwrap(), "--out", out.to_str().unwrap()]);
-    ok(&o);
     assert!(
         String::from_utf8_lossy(&o.stderr).contains("does not fit this specimen"),
         "the default sphere should not fit a 4 mm cylinder of 250 µm grains"
     );
-    let summary: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     let errors = summary["permeability_errors"].as_array().unwrap();
     assert!(errors.is_empty(), "{errors:?}");
     let labels: Vec<&str> = summary["permeability"]
