@@ -25,6 +25,10 @@ struct Cli {
 }
 
 #[derive(Subcommand)]
+#[allow(
+    clippy::large_enum_variant,
+    reason = "parsed once per process; boxing the arguments would buy nothing"
+)]
 enum Command {
     /// Run an experiment: specimen, consolidation, shear to the target strain, permeability
     /// of every snapshot. Without a file, the built-in small triaxial test runs.

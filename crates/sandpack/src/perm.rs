@@ -465,7 +465,7 @@ pub fn write_outputs(
         centre: Some(main.centre),
         radius: Some(main.radius),
         shell: Some(main.shell),
-        ..opts.clone()
+        ..*opts
     };
     let geo = sandpack_pnm::network_geometry(pack, &drawn, region)?;
     let throats: Vec<[usize; 2]> = geo
