@@ -349,22 +349,22 @@ impl Rig {
                 reason: "a procedure needs particles",
             });
         }
-        let mut lo = DVec3::splat(f64::INFINITY);
-        let mut hi = DVec3::splat(f64::NEG_INFINITY);
-        for (x, r) in p.pos.iter().zip(&p.radius) {
-            lo = lo.min(*x - DVec3::splat(*r));
-            hi = hi.max(*x + DVec3::splat(*r));
-        }
-        if let Some((clo, chi)) = container {
-            if !(clo.is_finite() && chi.is_finite() && clo.cmplt(chi).all()) {
-                return Err(LabError::Invalid {
-                    field: "container",
-                    value: format!("{clo} – {chi}"),
-                    reason: "the container's lower corner must lie below its upper corner",
-                });
+        let (lo, hi) = match container {
+            Some((lo, hi)) => {
+                if !(lo.is_finite() && hi.is_finite() && lo.cmplt(hi).all()) {
+                    return Err(LabError::Invalid {
+                        field: "container",
+                        value: format!("{lo} – {hi}"),
+                        reason: "the container's lower corner must lie below its upper corner",
+                    });
+                }
+                (lo, hi)
             }
-            (lo, hi) = (clo, chi);
-        }
+            None => p.pos.iter().zip(&p.radius).fold(
+                (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
+                |(lo, hi), (x, r)| (lo.min(*x - DVec3::splat(*r)), hi.max(*x + DVec3::splat(*r))),
+            ),
+        };
         let c = 0.5 * (lo + hi);
         let cylinder = matches!(kind, ProcedureKind::Oedometer | ProcedureKind::Triaxial);
         let shape = if cylinder {

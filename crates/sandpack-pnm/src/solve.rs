@@ -40,19 +40,6 @@ use serde::{Deserialize, Serialize};
 use crate::regions::{N_REGIONS, Region, equal_area_lower, region_of, regions};
 use crate::{ControlVolume, Network, PnmError};
 
-/// Floating-point type of the shared preconditioner's factor.
-#[derive(Clone, Copy, PartialEq, Eq)]
-enum Precision {
-    #[allow(dead_code)]
-    F64,
-    F32,
-}
-
-/// The shared factor is only a preconditioner: conjugate gradients in f64 reach the same
-/// tolerance whatever its precision, and single precision halves the memory traffic of the
-/// triangular solves that dominate the iterations.
-const PRECONDITIONER: Precision = Precision::F32;
-
 /// Linear solver for the Kirchhoff systems.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -612,11 +599,9 @@ impl<'a> Problem<'a> {
             deg[b] += g;
         }
         let mean_deg = deg.iter().sum::<f64>() / n.max(1) as f64;
-        // Grounds the constant mode; in single precision it must stay above the rounding.
-        let ground = match PRECONDITIONER {
-            Precision::F64 => 1e-9,
-            Precision::F32 => 1e-5,
-        };
+        // Grounds the constant mode; in the factor's single precision it must stay above
+        // the rounding.
+        let ground = 1e-5;
         for i in 0..n {
             val[self.diag_slot[i]] = if deg[i] > 0.0 {
                 deg[i] * (1.0 + ground)
@@ -626,74 +611,44 @@ impl<'a> Problem<'a> {
                 if mean_deg > 0.0 { mean_deg } else { 1.0 }
             };
         }
-        match PRECONDITIONER {
-            Precision::F64 => {
-                let a = SparseColMatRef::new(self.pattern.as_ref(), &val);
-                let mut l_values = vec![0.0f64; symbolic.len_val()];
-                let mut mem = MemBuffer::new(StackReq::any_of(&[
-                    symbolic.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()),
-                    symbolic.solve_in_place_scratch::<f64>(m.max(1), Par::Seq),
-                ]));
-                let llt = symbolic
-                    .factorize_numeric_llt(
-                        &mut l_values,
-                        a,
-                        Side::Lower,
-                        LltRegularization::default(),
-                        Par::Seq,
-                        MemStack::new(&mut mem),
-                        Default::default(),
-                    )
-                    .map_err(|e| PnmError::Solver {
-                        message: format!("{e:?}"),
-                    })?;
-                self.pcg_columns(regs, &deg, tol, max_iter, &mut |z: &mut [f64], k: usize| {
-                    llt.solve_in_place_with_conj(
-                        Conj::No,
-                        MatMut::from_column_major_slice_mut(z, n, k),
-                        Par::Seq,
-                        MemStack::new(&mut mem),
-                    )
-                })
+        // The shared factor is only a preconditioner: conjugate gradients in f64 reach the
+        // same tolerance whatever its precision, and single precision halves the memory
+        // traffic of the triangular solves that dominate the iterations (BENCHMARKS.md §15).
+        let val32: Vec<f32> = val.iter().map(|&v| v as f32).collect();
+        let a = SparseColMatRef::new(self.pattern.as_ref(), &val32);
+        let mut l_values = vec![0.0f32; symbolic.len_val()];
+        let mut mem = MemBuffer::new(StackReq::any_of(&[
+            symbolic.factorize_numeric_llt_scratch::<f32>(Par::Seq, Default::default()),
+            symbolic.solve_in_place_scratch::<f32>(m.max(1), Par::Seq),
+        ]));
+        let llt = symbolic
+            .factorize_numeric_llt(
+                &mut l_values,
+                a,
+                Side::Lower,
+                LltRegularization::default(),
+                Par::Seq,
+                MemStack::new(&mut mem),
+                Default::default(),
+            )
+            .map_err(|e| PnmError::Solver {
+                message: format!("{e:?}"),
+            })?;
+        let mut z32 = vec![0.0f32; n * m];
+        self.pcg_columns(regs, &deg, tol, max_iter, &mut |z: &mut [f64], k: usize| {
+            for (a, &b) in z32.iter_mut().zip(z.iter()) {
+                *a = b as f32;
             }
-            Precision::F32 => {
-                let val32: Vec<f32> = val.iter().map(|&v| v as f32).collect();
-                let a = SparseColMatRef::new(self.pattern.as_ref(), &val32);
-                let mut l_values = vec![0.0f32; symbolic.len_val()];
-                let mut mem = MemBuffer::new(StackReq::any_of(&[
-                    symbolic.factorize_numeric_llt_scratch::<f32>(Par::Seq, Default::default()),
-                    symbolic.solve_in_place_scratch::<f32>(m.max(1), Par::Seq),
-                ]));
-                let llt = symbolic
-                    .factorize_numeric_llt(
-                        &mut l_values,
-                        a,
-                        Side::Lower,
-                        LltRegularization::default(),
-                        Par::Seq,
-                        MemStack::new(&mut mem),
-                        Default::default(),
-                    )
-                    .map_err(|e| PnmError::Solver {
-                        message: format!("{e:?}"),
-                    })?;
-                let mut z32 = vec![0.0f32; n * m];
-                self.pcg_columns(regs, &deg, tol, max_iter, &mut |z: &mut [f64], k: usize| {
-                    for (a, &b) in z32.iter_mut().zip(z.iter()) {
-                        *a = b as f32;
-                    }
-                    llt.solve_in_place_with_conj(
-                        Conj::No,
-                        MatMut::from_column_major_slice_mut(&mut z32[..n * k], n, k),
-                        Par::Seq,
-                        MemStack::new(&mut mem),
-                    );
-                    for (a, &b) in z.iter_mut().zip(z32.iter()) {
-                        *a = b as f64;
-                    }
-                })
+            llt.solve_in_place_with_conj(
+                Conj::No,
+                MatMut::from_column_major_slice_mut(&mut z32[..n * k], n, k),
+                Par::Seq,
+                MemStack::new(&mut mem),
+            );
+            for (a, &b) in z.iter_mut().zip(z32.iter()) {
+                *a = b as f64;
             }
-        }
+        })
     }
 
     /// The conjugate-gradient iterations of [`Problem::shared_pcg`], all directions together;

@@ -110,10 +110,8 @@ fn mirrored_cube_has_a_diagonal_tensor() {
     }
 }
 
-#[test]
-fn a_lattice_pack_gives_the_cell_answer() {
-    // Simple-cubic spheres of radius 1 mm at spacing 2.4 mm; a cube of two cells at 0.1 mm
-    // voxels is the periodic 24-voxel cell twice over.
+/// 6 × 6 × 6 simple-cubic spheres of `radius` at spacing 2.4 mm, the first centre at 1.2 mm.
+fn simple_cubic(radius: f64) -> Pack {
     let mut c = Vec::new();
     for i in 0..6 {
         for j in 0..6 {
@@ -123,7 +121,14 @@ fn a_lattice_pack_gives_the_cell_answer() {
         }
     }
     let n = c.len();
-    let pack = Pack::new(c, vec![1e-3; n]).unwrap();
+    Pack::new(c, vec![radius; n]).unwrap()
+}
+
+#[test]
+fn a_lattice_pack_gives_the_cell_answer() {
+    // Simple-cubic spheres of radius 1 mm at spacing 2.4 mm; a cube of two cells at 0.1 mm
+    // voxels is the periodic 24-voxel cell twice over.
+    let pack = simple_cubic(1e-3);
     let o = StokesOptions {
         cube: CubeOptions {
             centre_m: Some([7.2e-3; 3]),
@@ -174,16 +179,7 @@ fn closed_pore_space_is_refused_with_the_axes() {
     // Simple-cubic spheres of radius 1.8 mm at spacing 2.4 mm: neighbours overlap enough to
     // close every throat (the face centre is 1.70 mm from its four spheres) and leave only the
     // isolated cavities at the cell centres.
-    let mut c = Vec::new();
-    for i in 0..6 {
-        for j in 0..6 {
-            for k in 0..6 {
-                c.push([i, j, k].map(|v| 1.2e-3 + 2.4e-3 * v as f64));
-            }
-        }
-    }
-    let n = c.len();
-    let pack = Pack::new(c, vec![1.8e-3; n]).unwrap();
+    let pack = simple_cubic(1.8e-3);
     let o = StokesOptions {
         cube: CubeOptions {
             centre_m: Some([7.2e-3; 3]),
