@@ -115,6 +115,12 @@ fn a_stokes_run_stopped_before_convergence_is_refused_or_labelled() {
     assert!(printed.contains("NOT CONVERGED"), "{printed}");
     let j = read_json(&kept.join("stokes.json"));
     assert_eq!(j["converged"], false);
+    // Its own results are sandpack's to replace.
+    ok(&perm_cell(
+        &pack,
+        &kept,
+        &["--max-steps", "200", "--allow-unconverged", "--force"],
+    ));
     assert!(
         j["warning"]
             .as_str()
