@@ -239,6 +239,14 @@ pub const BOOTSTRAP: Key = Key::new(
     100_000.0,
 )
 .hint("resamples per control sphere (an integer)");
+pub const OFFSET_TOLERANCE: Key = Key::new(
+    "permeability.offset_tolerance",
+    Dim::Dimensionless,
+    0.0,
+    false,
+    1e-2,
+)
+.hint("relative residual of the offset spheres' solves");
 
 /// Every key above, for the documentation and the tests of the table itself.
 pub const ALL: &[Key] = &[
@@ -279,6 +287,7 @@ pub const ALL: &[Key] = &[
     CONTROL_RADIUS,
     VISCOSITY,
     BOOTSTRAP,
+    OFFSET_TOLERANCE,
 ];
 
 /// Most grains a specimen may hold: a world of this size takes several GB; beyond it the

@@ -92,6 +92,7 @@ impl ExperimentFile {
             k0: None,
             spheres: None,
             bootstrap: None,
+            offset_tolerance: None,
             seed: None,
             solver: None,
             tessellation: None,
@@ -108,6 +109,8 @@ impl ExperimentFile {
                 bootstrap: keys::BOOTSTRAP
                     .get_or(None, p.bootstrap.map_or(d.bootstrap as f64, |n| n as f64))?
                     as usize,
+                offset_tolerance: keys::OFFSET_TOLERANCE
+                    .get_or(p.offset_tolerance.as_ref(), d.offset_tolerance)?,
                 seed: p.seed.unwrap_or(d.seed),
                 solver: p.solver.unwrap_or(d.solver),
                 tessellation: p.tessellation.unwrap_or(d.tessellation),

@@ -371,6 +371,9 @@ pub struct PermeabilitySection {
     pub spheres: Option<SpheresKey>,
     #[serde(default)]
     pub bootstrap: Option<u64>,
+    /// Relative residual of the uncertainty's offset-sphere solves.
+    #[serde(default)]
+    pub offset_tolerance: Option<Value>,
     #[serde(default)]
     pub seed: Option<u64>,
     #[serde(default)]

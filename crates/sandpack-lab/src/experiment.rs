@@ -252,6 +252,9 @@ pub struct PermeabilitySpec {
     pub k0: K0Key,
     pub spheres: SpheresKey,
     pub bootstrap: usize,
+    /// Relative residual of the offset spheres' solves (shared-factor solver).
+    #[serde(default = "default_offset_tolerance")]
+    pub offset_tolerance: f64,
     pub seed: u64,
     pub solver: SolverKey,
     #[serde(default, skip_serializing_if = "TessellationKey::is_default")]
@@ -270,11 +273,16 @@ impl Default for PermeabilitySpec {
             k0: K0Key::PerDirection,
             spheres: SpheresKey::Centre6,
             bootstrap: 200,
+            offset_tolerance: default_offset_tolerance(),
             seed: 1,
             solver: SolverKey::SharedPcg,
             tessellation: TessellationKey::Delaunay,
         }
     }
+}
+
+fn default_offset_tolerance() -> f64 {
+    1e-6
 }
 
 /// An experiment in SI, ready to run.

@@ -33,7 +33,8 @@ pub use solve::{
     directional_permeability, flow_field,
 };
 pub use uncertainty::{
-    K0Choice, Principal, PrincipalStats, SphereEstimate, SphereSet, Uncertainty, UncertaintyOptions,
+    DEFAULT_OFFSET_TOLERANCE, K0Choice, Principal, PrincipalStats, SphereEstimate, SphereSet,
+    Uncertainty, UncertaintyOptions,
 };
 
 /// Errors of the pore-network analysis.
@@ -673,6 +674,20 @@ pub fn analyze_reference(
     analyze_inner(reference, opts, unc, None, &cov)
 }
 
+/// The options the uncertainty's offset spheres are solved with: the shared-factor solver
+/// at the looser [`UncertaintyOptions::offset_tolerance`] (their values only feed the
+/// intervals); an exact solver stays exact.
+fn offset_options(opts: &PermOptions, unc: &UncertaintyOptions) -> PermOptions {
+    let mut o = *opts;
+    if let SolverKind::SharedPcg { tol, max_iter } = o.solve.solver {
+        o.solve.solver = SolverKind::SharedPcg {
+            tol: tol.max(unc.offset_tolerance),
+            max_iter,
+        };
+    }
+    o
+}
+
 /// The 58 directional values of `pack` on each control sphere of `spheres` (`known` gives
 /// the values of a sphere already solved), spheres in parallel.
 fn solve_spheres(
@@ -696,6 +711,79 @@ fn solve_spheres(
         .collect()
 }
 
+/// The uncertainty's control spheres of a state and the set they form: the reference's when
+/// they lie inside this pack (and every pack of `also_inside`), otherwise a new set about the
+/// main sphere; when a reference's set had to be replaced, the reference solved on the new
+/// one goes to `refreshed`.
+fn choose_set(
+    main: &ControlVolume,
+    u: &UncertaintyOptions,
+    reference: Option<&ReferenceState>,
+    coverage: &Coverage,
+    also_inside: &[Coverage],
+    opts: &PermOptions,
+    refreshed: &mut Option<ReferenceState>,
+) -> Result<(Vec<ControlVolume>, SphereSet), PnmError> {
+    let set_kind = reference.and_then(|r| r.sphere_set).unwrap_or(u.spheres);
+    let fits_all = |c: [f64; 3], rad: f64, margin: f64| {
+        coverage.contains(c, rad + margin) && also_inside.iter().all(|a| a.contains(c, rad))
+    };
+    let new_set = |extra: Option<&Coverage>| {
+        let both = |c: [f64; 3], rad: f64, margin: f64| {
+            fits_all(c, rad, margin) && extra.is_none_or(|e| e.contains(c, rad))
+        };
+        // Room left on a deformed state only: the reference (or a state without one) keeps
+        // the largest set that fits.
+        let margin = if extra.is_some() {
+            REFRESH_MARGIN_SHELLS * main.shell
+        } else {
+            0.0
+        };
+        uncertainty::sphere_set(main, set_kind, |c, rad| both(c, rad, margin))
+            .or_else(|_| uncertainty::sphere_set(main, set_kind, |c, rad| both(c, rad, 0.0)))
+    };
+    let set = match reference {
+        Some(r) if !r.spheres.is_empty() => {
+            if r.spheres
+                .iter()
+                .all(|cv| fits_all(cv.centre, cv.radius, 0.0))
+            {
+                r.spheres.clone()
+            } else {
+                let Some(rp) = r.pack.as_ref() else {
+                    let cv = r
+                        .spheres
+                        .iter()
+                        .find(|cv| !fits_all(cv.centre, cv.radius, 0.0))
+                        .unwrap_or(&r.main);
+                    return Err(PnmError::ReferenceSphereOutside {
+                        radius_m: cv.radius,
+                        centre_m: cv.centre,
+                    });
+                };
+                let rcov = Coverage::new(rp);
+                let set = new_set(Some(&rcov))?;
+                let rtess = tessellate(rp, opts.tessellation)?;
+                let rdirs = solve_spheres(
+                    rp,
+                    &rtess,
+                    &offset_options(opts, u),
+                    &set,
+                    Some((&r.main, &r.directions)),
+                )?;
+                *refreshed = Some(ReferenceState {
+                    spheres: set.clone(),
+                    sphere_directions: rdirs,
+                    ..r.clone()
+                });
+                set
+            }
+        }
+        _ => new_set(None)?,
+    };
+    Ok((set, set_kind))
+}
+
 fn analyze_inner(
     pack: &Pack,
     opts: &PermOptions,
@@ -705,6 +793,15 @@ fn analyze_inner(
 ) -> Result<Analysis, PnmError> {
     let t_all = Instant::now();
     check_pack(pack)?;
+    if let Some(u) = unc
+        && !(u.offset_tolerance > 0.0 && u.offset_tolerance <= 1e-2)
+    {
+        return Err(PnmError::InvalidOption {
+            field: "offset_tolerance",
+            value: u.offset_tolerance,
+            allowed: "0 < offset_tolerance ≤ 0.01",
+        });
+    }
     let coverage = Coverage::new(pack);
     let main = match reference {
         Some((r, _)) => {
@@ -736,12 +833,48 @@ fn analyze_inner(
     let t0 = Instant::now();
     let tess = tessellate(pack, opts.tessellation)?;
     let tessellation_s = t0.elapsed().as_secs_f64();
-    let t_solve = Instant::now();
-    let (net, stats) = network_from_tessellation(pack, &tess.tets, &tess.neighbors, &main, opts);
-    let network_s = t_solve.elapsed().as_secs_f64();
-    let dir = directional_permeability(&net, &main, &opts.solve)?;
-    drop(net);
-    let solves_s = t_solve.elapsed().as_secs_f64() - network_s;
+    // The uncertainty's spheres (the reference's, or a new set about the main sphere) are
+    // chosen before anything is solved, so that the main sphere and the offset spheres can
+    // be solved side by side.
+    let mut refreshed = None;
+    let set = match unc {
+        Some(u) => Some(choose_set(
+            &main,
+            u,
+            reference.map(|(r, _)| r),
+            &coverage,
+            also_inside,
+            opts,
+            &mut refreshed,
+        )?),
+        None => None,
+    };
+    let offsets: Vec<ControlVolume> = set
+        .iter()
+        .flat_map(|(cvs, _)| cvs.iter().filter(|cv| **cv != main).copied())
+        .collect();
+    let main_solve = || -> Result<_, PnmError> {
+        let t_solve = Instant::now();
+        let (net, stats) =
+            network_from_tessellation(pack, &tess.tets, &tess.neighbors, &main, opts);
+        let network_s = t_solve.elapsed().as_secs_f64();
+        let dir = directional_permeability(&net, &main, &opts.solve)?;
+        let solves_s = t_solve.elapsed().as_secs_f64() - network_s;
+        Ok((stats, dir, network_s, solves_s))
+    };
+    // Each solve is sequential inside, so the results do not depend on how the two are
+    // shared between threads.
+    let (main_res, offset_res) = match unc {
+        Some(u) if !offsets.is_empty() => {
+            let o = offset_options(opts, u);
+            rayon::join(main_solve, || {
+                solve_spheres(pack, &tess, &o, &offsets, None)
+            })
+        }
+        _ => (main_solve(), Ok(Vec::new())),
+    };
+    let (stats, dir, network_s, solves_s) = main_res?;
+    let mut offset_dirs = offset_res?.into_iter();
     let t_fit = Instant::now();
     let ref_k0 = reference.map(|(r, k0)| match k0 {
         K0Choice::PerDirection => {
@@ -774,68 +907,21 @@ fn analyze_inner(
         None => None,
     };
     let fits_s = t_fit.elapsed().as_secs_f64();
-    // The uncertainty's spheres: the reference's, or a new set about the main sphere.
     let mut spheres: Vec<ControlVolume> = Vec::new();
     let mut sphere_dirs: Vec<Vec<DirectionResult>> = Vec::new();
     let mut uncertainty_out = None;
     let mut set_used = None;
-    let mut refreshed = None;
-    if let Some(u) = unc {
-        let set_kind = reference
-            .and_then(|(r, _)| r.sphere_set)
-            .unwrap_or(u.spheres);
-        let fits_all = |c: [f64; 3], rad: f64, margin: f64| {
-            coverage.contains(c, rad + margin) && also_inside.iter().all(|a| a.contains(c, rad))
-        };
-        let new_set = |extra: Option<&Coverage>| {
-            let both = |c: [f64; 3], rad: f64, margin: f64| {
-                fits_all(c, rad, margin) && extra.is_none_or(|e| e.contains(c, rad))
-            };
-            // Room left on a deformed state only: the reference (or a state without one)
-            // keeps the largest set that fits.
-            let margin = if extra.is_some() {
-                REFRESH_MARGIN_SHELLS * main.shell
-            } else {
-                0.0
-            };
-            uncertainty::sphere_set(&main, set_kind, |c, rad| both(c, rad, margin))
-                .or_else(|_| uncertainty::sphere_set(&main, set_kind, |c, rad| both(c, rad, 0.0)))
-        };
-        let set = match reference {
-            Some((r, _)) if !r.spheres.is_empty() => {
-                if r.spheres
-                    .iter()
-                    .all(|cv| fits_all(cv.centre, cv.radius, 0.0))
-                {
-                    r.spheres.clone()
+    if let (Some(u), Some((set, set_kind))) = (unc, set) {
+        sphere_dirs = set
+            .iter()
+            .map(|cv| {
+                if *cv == main {
+                    dir.directions.clone()
                 } else {
-                    let Some(rp) = r.pack.as_ref() else {
-                        let cv = r
-                            .spheres
-                            .iter()
-                            .find(|cv| !fits_all(cv.centre, cv.radius, 0.0))
-                            .unwrap_or(&r.main);
-                        return Err(PnmError::ReferenceSphereOutside {
-                            radius_m: cv.radius,
-                            centre_m: cv.centre,
-                        });
-                    };
-                    let rcov = Coverage::new(rp);
-                    let set = new_set(Some(&rcov))?;
-                    let rtess = tessellate(rp, opts.tessellation)?;
-                    let rdirs =
-                        solve_spheres(rp, &rtess, opts, &set, Some((&r.main, &r.directions)))?;
-                    refreshed = Some(ReferenceState {
-                        spheres: set.clone(),
-                        sphere_directions: rdirs,
-                        ..r.clone()
-                    });
-                    set
+                    offset_dirs.next().expect("one solve per offset sphere")
                 }
-            }
-            _ => new_set(None)?,
-        };
-        sphere_dirs = solve_spheres(pack, &tess, opts, &set, Some((&main, &dir.directions)))?;
+            })
+            .collect();
         spheres = set;
         let ref_dirs = refreshed.as_ref().or(reference.map(|(r, _)| r));
         let data: Vec<uncertainty::SphereData> = spheres

@@ -5,9 +5,10 @@
 //! sources of scatter follow: where the sphere sits in the specimen (the pore structure it
 //! happens to contain) and which regions carry the boundary conditions. Both are sampled:
 //!
-//! - **Several control spheres**: the centre plus 6 offset centres along ±x, ±y, ±z
+//! - **Several control spheres**: the main sphere plus 6 offset spheres along ±x, ±y, ±z
 //!   ([`SphereSet::Centre6`], default) or 8 along the cube diagonals ([`SphereSet::Centre8`]),
-//!   all of one radius, every one checked to lie inside the grains of the specimen.
+//!   the offset spheres of one radius, every one checked to lie inside the grains of the
+//!   specimen, and solved to a looser residual ([`UncertaintyOptions::offset_tolerance`]).
 //! - **A bootstrap over the 29 region pairs** of each sphere (Efron 1979): `B` resamples with
 //!   replacement, drawn from a fixed-seed generator so the intervals are reproducible bit for
 //!   bit. The tensor is refitted to the resampled flux and gradient vectors; the ellipsoid to
@@ -104,6 +105,21 @@ pub struct UncertaintyOptions {
     /// Bootstrap resamples per sphere (0 = spheres only).
     pub bootstrap: usize,
     pub seed: u64,
+    /// Relative residual to which the offset spheres' systems are solved with the
+    /// shared-factor solver (the main sphere keeps the solver's own). Their values only feed
+    /// the intervals, which are quoted to three digits: at 10⁻⁶ a sphere's principal values
+    /// move by at most 1.5·10⁻³ of themselves, a thirtieth of an interval's half-width, in
+    /// 0.6 of the iterations; at 10⁻⁴ by up to 2 % on a near-regular lattice, so not less
+    /// (docs/permeability-uncertainty.md §4).
+    #[serde(default = "default_offset_tolerance")]
+    pub offset_tolerance: f64,
+}
+
+/// The offset spheres' residual tolerance by default.
+pub const DEFAULT_OFFSET_TOLERANCE: f64 = 1e-6;
+
+fn default_offset_tolerance() -> f64 {
+    DEFAULT_OFFSET_TOLERANCE
 }
 
 impl Default for UncertaintyOptions {
@@ -112,13 +128,15 @@ impl Default for UncertaintyOptions {
             spheres: SphereSet::Centre6,
             bootstrap: 200,
             seed: 1,
+            offset_tolerance: DEFAULT_OFFSET_TOLERANCE,
         }
     }
 }
 
-/// The control spheres of a set: one radius `ρ = min(R, 2f/3)` for the largest room `f`
-/// about the centre, offsets `δ = min(ρ, f − ρ)` (at least ρ/2 where the room allows).
-/// `room(c, r)` says whether the sphere of radius `r` about `c` lies inside the specimen.
+/// The control spheres of a set: the main sphere itself, then the offset spheres, all of one
+/// radius `ρ` (the main radius `R` shrunk by factors 0.9 until every offset sphere fits at
+/// an offset of ρ/2), at the largest offset `δ ≤ ρ` that fits. `room(c, r)` says whether
+/// the sphere of radius `r` about `c` lies inside the specimen.
 pub fn sphere_set(
     main: &ControlVolume,
     set: SphereSet,
@@ -165,10 +183,10 @@ pub fn sphere_set(
         }
     }
     let delta = lo;
-    Ok(set
-        .offsets()
-        .iter()
-        .map(|o| ControlVolume {
+    // The main sphere is the set's centre: it is solved anyway, and a separate smaller
+    // sphere at the same centre would repeat most of its pores.
+    Ok(std::iter::once(*main)
+        .chain(set.offsets().iter().skip(1).map(|o| ControlVolume {
             centre: [
                 main.centre[0] + delta * o[0],
                 main.centre[1] + delta * o[1],
@@ -176,7 +194,7 @@ pub fn sphere_set(
             ],
             radius: rho,
             shell: main.shell,
-        })
+        }))
         .collect())
 }
 
@@ -253,6 +271,9 @@ pub struct Uncertainty {
     pub sphere_set: SphereSet,
     pub bootstrap_per_sphere: usize,
     pub seed: u64,
+    /// Relative residual of the offset spheres' solves.
+    #[serde(default)]
+    pub offset_tolerance: f64,
     /// `"per-direction"`, `"sphere-fit"` or `"self"` (no reference: the pack's own sphere fit).
     pub k0: String,
     pub spheres: Vec<SphereEstimate>,
@@ -549,6 +570,7 @@ pub fn uncertainty(
     Ok(Uncertainty {
         sphere_set: set,
         bootstrap_per_sphere: opts.bootstrap,
+        offset_tolerance: opts.offset_tolerance,
         seed: opts.seed,
         k0: if with_ref {
             k0.name().into()

@@ -33,6 +33,7 @@ fn isotropic_pack_reads_isotropic_within_its_intervals() {
         spheres: SphereSet::Centre6,
         bootstrap: 60,
         seed: 5,
+        ..UncertaintyOptions::default()
     };
     let mut results = Vec::new();
     for tess in [Tessellation::Delaunay, Tessellation::Power] {

@@ -157,6 +157,7 @@ fn reference_against_itself_is_one_and_seed_is_deterministic() {
         spheres: SphereSet::Centre,
         bootstrap: 40,
         seed: 9,
+        ..UncertaintyOptions::default()
     };
     let base = analyze_set(&p, &o, Some(&u), None).unwrap();
     let again = analyze_set(&p, &o, Some(&u), None).unwrap();

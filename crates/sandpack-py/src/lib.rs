@@ -319,7 +319,7 @@ fn pack_formats() -> Vec<&'static str> {
 /// `permeability.json` (options, report, uncertainty, warnings); the Python layer turns it
 /// into dicts and arrays, so fields added to the report pass through unchanged.
 #[pyfunction]
-#[pyo3(signature = (pack, throat="in-face", centre=None, radius=None, reference=None, k0="per-direction", spheres="centre+6", bootstrap=200, seed=1, solver="shared-pcg", conductance="r4-over-d"))]
+#[pyo3(signature = (pack, throat="in-face", centre=None, radius=None, reference=None, k0="per-direction", spheres="centre+6", bootstrap=200, seed=1, solver="shared-pcg", conductance="r4-over-d", offset_tolerance=sandpack_pnm::DEFAULT_OFFSET_TOLERANCE))]
 #[allow(clippy::too_many_arguments)]
 fn permeability_json(
     py: Python<'_>,
@@ -334,6 +334,7 @@ fn permeability_json(
     seed: u64,
     solver: &str,
     conductance: &str,
+    offset_tolerance: f64,
 ) -> PyResult<String> {
     use sandpack::perm;
     let mut opts = sandpack_pnm::PermOptions {
@@ -348,6 +349,7 @@ fn permeability_json(
             spheres,
             bootstrap,
             seed,
+            offset_tolerance,
         }
     });
     if let Some(c) = centre {

@@ -56,6 +56,10 @@ pub struct PermArgs {
     /// Seed of the bootstrap.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// Relative residual to which the offset control spheres of the uncertainty are solved
+    /// (shared-pcg; the main sphere keeps 1e-10), 0 < t ≤ 0.01.
+    #[arg(long, default_value_t = sandpack_pnm::DEFAULT_OFFSET_TOLERANCE)]
+    pub offset_tolerance: f64,
     /// Linear solver: `shared-pcg` (default; one factorisation for all directions) or
     /// `cholesky` (one factorisation per direction).
     #[arg(long, default_value = "shared-pcg")]
@@ -169,6 +173,11 @@ pub fn run(args: &PermArgs) -> Result<()> {
         args.vtk_region,
         sandpack_pnm::N_REGIONS - 1
     );
+    anyhow::ensure!(
+        args.offset_tolerance > 0.0 && args.offset_tolerance <= 1e-2,
+        "--offset-tolerance {}: the offset spheres' relative residual must be > 0 and at most 0.01",
+        args.offset_tolerance
+    );
     let plan = sandpack_io::folder::check_output(
         &args.out,
         sandpack_io::folder::OutputKind::Perm,
@@ -190,6 +199,7 @@ pub fn run(args: &PermArgs) -> Result<()> {
         spheres,
         bootstrap: args.bootstrap,
         seed: args.seed,
+        offset_tolerance: args.offset_tolerance,
     });
     if let Some(c) = &args.centre {
         opts.centre = Some(parse_centre(c)?);
@@ -349,12 +359,13 @@ pub fn print_report(r: &PermeabilityReport, u: Option<&Uncertainty>) {
     if let Some(u) = u {
         println!("  {}", isotropy(&u.ellipsoid_ratio));
         println!(
-            "uncertainty: {} control spheres ({}) of radius {:.4} mm, {} bootstrap resamples of the 29 region pairs each (seed {}); {} tensor and {} ellipsoid fits failed and were left out",
+            "uncertainty: {} control spheres ({}: the main sphere and offset spheres of radius {:.4} mm, solved to {:.0e}), {} bootstrap resamples of the 29 region pairs each (seed {}); {} tensor and {} ellipsoid fits failed and were left out",
             u.spheres.len(),
             u.sphere_set.name(),
             u.spheres
-                .first()
+                .last()
                 .map_or(f64::NAN, |s| s.control_volume.radius * 1e3),
+            u.offset_tolerance,
             u.bootstrap_per_sphere,
             u.seed,
             u.tensor_m2.failed_samples,

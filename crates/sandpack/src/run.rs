@@ -901,6 +901,7 @@ fn perm_uncertainty(
         spheres,
         bootstrap: p.bootstrap,
         seed: p.seed,
+        offset_tolerance: p.offset_tolerance,
     });
     (unc, k0)
 }

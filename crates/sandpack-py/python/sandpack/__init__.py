@@ -114,6 +114,7 @@ def permeability(
     seed: int = 1,
     solver: str = "shared-pcg",
     conductance: str = "r4-over-d",
+    offset_tolerance: float = 1e-6,
 ) -> Dict[str, Any]:
     """Permeability of `pack` from its Delaunay pore network (``sandpack perm``; the keywords
     are its options and give the same numbers).
@@ -134,6 +135,8 @@ def permeability(
     solver : ``"shared-pcg"`` (default) or ``"cholesky"``.
     conductance : ``"r4-over-d"`` (thesis, default), ``"poiseuille"`` or
         ``"area-hydraulic-radius"``.
+    offset_tolerance : relative residual to which the uncertainty's offset spheres are
+        solved (the main sphere keeps the solver's own), 0 < t ≤ 0.01.
 
     Returns
     -------
@@ -160,6 +163,7 @@ def permeability(
         seed=seed,
         solver=solver,
         conductance=conductance,
+        offset_tolerance=offset_tolerance,
     )
     return _arrays(json.loads(text))
 

@@ -36,6 +36,7 @@ def permeability(
     seed: int = 1,
     solver: str = "shared-pcg",
     conductance: str = "r4-over-d",
+    offset_tolerance: float = 1e-6,
 ) -> Dict[str, Any]:
     """Permeability of `pack` (``sandpack perm``): directions, ellipsoid, tensor and their
     uncertainty as dicts and NumPy arrays."""

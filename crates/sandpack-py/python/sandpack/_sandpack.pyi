@@ -154,6 +154,7 @@ def permeability_json(
     seed: int = 1,
     solver: str = "shared-pcg",
     conductance: str = "r4-over-d",
+    offset_tolerance: float = 1e-6,
 ) -> str: ...
 def experiment_from_json(json: str) -> str: ...
 def run_file(
