@@ -206,6 +206,13 @@ pub const UNBALANCED_FORCE: Key = Key::new(
     false,
     1.0,
 );
+pub const MAX_STRAIN_AFTER_RAMP: Key = Key::new(
+    "consolidation.max_strain_after_ramp",
+    Dim::Dimensionless,
+    0.0,
+    false,
+    1.0,
+);
 pub const SERVO_ALPHA: Key = Key::new(
     "consolidation.servo_alpha",
     Dim::Dimensionless,
@@ -281,6 +288,7 @@ pub const ALL: &[Key] = &[
     SLAB_FACTOR,
     TOLERANCE,
     UNBALANCED_FORCE,
+    MAX_STRAIN_AFTER_RAMP,
     SERVO_ALPHA,
     SERVO_MAX_SPEED,
     AXIAL_STRAIN,

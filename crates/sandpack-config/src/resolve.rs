@@ -209,6 +209,7 @@ impl ExperimentFile {
                 bins: Vec::new(),
                 floaters: self.resolve_floaters()?,
                 import: Some(imp),
+                rounding: Default::default(),
             });
         }
         let Some(porosity_value) = &s.porosity else {
@@ -333,15 +334,15 @@ impl ExperimentFile {
                 "see above",
             )
         })?;
-        g.counts(porosity, geometry, gsd::Rounding::Floor)
-            .map_err(|e| {
-                invalid(
-                    "specimen",
-                    format!("porosity {porosity} in {geometry:?}"),
-                    &e.to_string(),
-                    "a larger specimen or a porosity the counts can reach",
-                )
-            })?;
+        let rounding = s.rounding.unwrap_or_default();
+        g.counts(porosity, geometry, rounding).map_err(|e| {
+            invalid(
+                "specimen",
+                format!("porosity {porosity} in {geometry:?}"),
+                &e.to_string(),
+                "a larger specimen or a porosity the counts can reach",
+            )
+        })?;
         let floaters = self.resolve_floaters()?;
         Ok(SpecimenSpec {
             geometry,
@@ -350,6 +351,7 @@ impl ExperimentFile {
             bins,
             floaters,
             import: None,
+            rounding,
         })
     }
 
@@ -395,9 +397,10 @@ impl ExperimentFile {
             || s.distribution.is_some()
             || s.bins.is_some()
             || s.size_scale.is_some()
+            || s.rounding.is_some()
         {
             return Err(invalid(
-                "specimen.porosity/distribution/bins/size_scale",
+                "specimen.porosity/distribution/bins/size_scale/rounding",
                 "given with specimen.pack",
                 "they describe a generated specimen; an imported pack brings its own grains",
                 "remove them, or remove pack to generate the specimen",
@@ -659,6 +662,8 @@ impl ExperimentFile {
             tolerance: keys::TOLERANCE.get_or(c.tolerance.as_ref(), d.tolerance)?,
             unbalanced_force: keys::UNBALANCED_FORCE
                 .get_or(c.unbalanced_force.as_ref(), d.unbalanced_force)?,
+            max_strain_after_ramp: keys::MAX_STRAIN_AFTER_RAMP
+                .get_or(c.max_strain_after_ramp.as_ref(), d.max_strain_after_ramp)?,
             check_interval: steps(
                 "consolidation.check_interval",
                 c.check_interval,

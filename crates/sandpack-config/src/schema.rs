@@ -135,6 +135,9 @@ pub struct SpecimenSection {
     /// Multiply every grain diameter (coarse-graining), default 1.
     #[serde(default)]
     pub size_scale: Option<Value>,
+    /// Counts per bin: `floor` (the thesis's, default) or `nearest`.
+    #[serde(default)]
+    pub rounding: Option<sandpack_lab::gsd::Rounding>,
     /// Floater removal after packing (Cprops.dat); absent = keep every grain.
     #[serde(default)]
     pub floaters: Option<FloaterSection>,
@@ -290,6 +293,8 @@ pub struct ConsolidationSection {
     pub tolerance: Option<Value>,
     #[serde(default)]
     pub unbalanced_force: Option<Value>,
+    #[serde(default)]
+    pub max_strain_after_ramp: Option<Value>,
     #[serde(default)]
     pub check_interval: Option<u64>,
     #[serde(default)]

@@ -104,6 +104,9 @@ pub struct SpecimenSpec {
     /// Start from a pack file (then `porosity` is NaN and `bins` empty).
     #[serde(default)]
     pub import: Option<ImportSpec>,
+    /// How the exact counts per bin become whole grains (the thesis: floor).
+    #[serde(default, skip_serializing_if = "crate::gsd::Rounding::is_floor")]
+    pub rounding: crate::gsd::Rounding,
 }
 
 impl SpecimenSpec {

@@ -115,7 +115,7 @@ pub enum GsdError {
     #[error("porosity {value} must be in ({POROSITY_MIN}, {POROSITY_MAX})")]
     PorosityOutOfRange { value: f64 },
     #[error(
-        "porosity {target} is unreachable: the floored counts give {achieved} (allowed ±{POROSITY_REACH_TOL}); enlarge the sample"
+        "porosity {target} is unreachable: the whole-grain counts give {achieved} (allowed ±{POROSITY_REACH_TOL}); enlarge the sample"
     )]
     PorosityUnreachable { target: f64, achieved: f64 },
     #[error("geometry {field} = {value} m must be finite and > 0")]
@@ -159,12 +159,21 @@ pub enum Percentile {
 }
 
 /// How exact (fractional) counts become whole particles.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
 pub enum Rounding {
     /// Truncate per bin: the thesis's Table 2.1.
     #[default]
     Floor,
+    /// To the nearest whole grain per bin: at a coarse size scale the floor drops most of a
+    /// coarse bin's mass (up to one grain per bin), the nearest count at most half a grain.
     Nearest,
+}
+
+impl Rounding {
+    pub fn is_floor(&self) -> bool {
+        *self == Rounding::Floor
+    }
 }
 
 /// The sample space that the grains must fill, centred on the origin with its axis along z;

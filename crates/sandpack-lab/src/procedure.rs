@@ -139,6 +139,11 @@ pub struct ConsolidationParams {
     pub tolerance: f64,
     /// Largest unbalanced-force ratio accepted as equilibrium.
     pub unbalanced_force: f64,
+    /// Largest strain along any axis after the last increment before equilibrium: a
+    /// specimen that strains further flows under the target stresses (they are at its
+    /// strength) and would never settle, so the consolidation stops with
+    /// [`LabError::FlowsUnderTarget`] instead of running to `max_steps`.
+    pub max_strain_after_ramp: f64,
     /// Steps between convergence checks once the ramp is complete.
     pub check_interval: u64,
     /// Give up after this many consolidation steps.
@@ -158,6 +163,7 @@ impl ConsolidationParams {
             calm_every: 10,
             tolerance: 0.05,
             unbalanced_force: 0.01,
+            max_strain_after_ramp: 0.05,
             check_interval: 100,
             max_steps: 5_000_000,
             servo: ServoParams::default(),
@@ -282,6 +288,28 @@ pub enum LabError {
         target_zz: f64,
         lateral: f64,
         target_lateral: f64,
+        ubf: f64,
+        ubf_limit: f64,
+    },
+    #[error(
+        "consolidation stopped: the specimen flows under the target stresses instead of settling. \
+         Since the last increment it has strained {strain_pct:.1} % along {axis} in {steps} steps \
+         (consolidation.max_strain_after_ramp = {limit_pct:.1} %), the platens at {szz_now:.4e} Pa \
+         and the unbalanced-force ratio at {ubf:.3e} (limit {ubf_limit:.1e}). The targets \
+         (σxx {sxx:.4e}, σyy {syy:.4e}, σzz {szz:.4e} Pa; largest/smallest {ratio:.2}) are at \
+         the specimen's strength. Lower the stress ratio, add bonds or rolling resistance, or \
+         raise the limit"
+    )]
+    FlowsUnderTarget {
+        strain_pct: f64,
+        axis: &'static str,
+        steps: u64,
+        limit_pct: f64,
+        sxx: f64,
+        syy: f64,
+        szz: f64,
+        ratio: f64,
+        szz_now: f64,
         ubf: f64,
         ubf_limit: f64,
     },
@@ -544,6 +572,9 @@ pub struct Procedure {
     /// the settling block after the last one ends.
     increment_start: u64,
     settle_end: u64,
+    /// Geometry when the last increment was applied: the specimen's strain since then is
+    /// bounded by `max_strain_after_ramp`.
+    ramp_end: Option<StrainReference>,
     /// Platen gap after the last step, m: measured once per step and read by the membrane,
     /// the servo, the strain and the shear's end test.
     gap: f64,
@@ -733,6 +764,7 @@ impl Procedure {
             ramp_done: false,
             increment_start: world.step,
             settle_end: world.step,
+            ramp_end: None,
             gap: platen_gap(world, [rig.bottom, rig.top]),
             stage_start: world.step,
             initial: StrainReference {
@@ -804,6 +836,46 @@ impl Procedure {
             }
             _ => true,
         }
+    }
+
+    /// The specimen's strain since the last increment, against
+    /// [`ConsolidationParams::max_strain_after_ramp`].
+    fn check_flow(&self, m: &Measure, ubf: f64, step: u64) -> Result<(), LabError> {
+        let c = &self.config.consolidation;
+        let Some(r) = self.ramp_end else {
+            return Ok(());
+        };
+        let strain = |now: f64, then: f64| {
+            if then > 0.0 {
+                (1.0 - now / then).abs()
+            } else {
+                0.0
+            }
+        };
+        let (axis, e) = [
+            ("z", strain(m.height, r.height)),
+            ("x", strain(m.width[0], r.width[0])),
+            ("y", strain(m.width[1], r.width[1])),
+        ]
+        .into_iter()
+        .fold(("z", 0.0), |a, b| if b.1 > a.1 { b } else { a });
+        if e <= c.max_strain_after_ramp {
+            return Ok(());
+        }
+        let t = c.target;
+        Err(LabError::FlowsUnderTarget {
+            strain_pct: 100.0 * e,
+            axis,
+            steps: step - r.step,
+            limit_pct: 100.0 * c.max_strain_after_ramp,
+            sxx: t.xx,
+            syy: t.yy,
+            szz: t.zz,
+            ratio: t.xx.max(t.yy).max(t.zz) / t.xx.min(t.yy).min(t.zz),
+            szz_now: 0.5 * (m.platens[0] + m.platens[1]),
+            ubf,
+            ubf_limit: c.unbalanced_force,
+        })
     }
 
     /// The adaptive ramp's test for the next increment: the platens carry `fraction` of
@@ -1025,6 +1097,15 @@ impl Procedure {
     fn consolidation_step(&mut self, world: &mut World) -> Result<Option<Progress>, LabError> {
         let c = self.config.consolidation;
         let elapsed = world.step - self.stage_start;
+        if self.ramp_done && self.ramp_end.is_none() {
+            let m = self.measure(world);
+            self.ramp_end = Some(StrainReference {
+                step: world.step,
+                height: m.height,
+                width: m.width,
+                volume: m.volume,
+            });
+        }
         let check = match c.ramp {
             Ramp::Fixed => {
                 if !self.ramp_done {
@@ -1081,6 +1162,7 @@ impl Procedure {
                 }
                 return Ok(Some(Progress::Consolidated));
             }
+            self.check_flow(&m, ubf, world.step)?;
         }
         if elapsed >= c.max_steps {
             let m = self.measure(world);

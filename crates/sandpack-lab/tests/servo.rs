@@ -14,7 +14,7 @@ mod common;
 use common::{Cell, config, dense_pack, rigged};
 use sandpack_lab::membrane::MembraneScheme;
 use sandpack_lab::procedure::{
-    Lateral, MemorySink, Procedure, ProcedureKind, Progress, StressTarget,
+    LabError, Lateral, MemorySink, Procedure, ProcedureKind, Progress, StressTarget,
 };
 use sandpack_lab::servo::wall_normal_force;
 
@@ -111,4 +111,61 @@ fn servo_walls_reach_an_anisotropic_target() {
     for (got, want) in [(m.lateral[0], t.xx), (m.lateral[1], t.yy), (szz, t.zz)] {
         assert!((got / want - 1.0).abs() < 0.05, "{got} vs {want}");
     }
+}
+
+/// Scenario 3: the same cuboid asked for σyy = σzz = 15 σxx with grain friction 0.3. A
+/// cohesionless frictional pack carries at most (1 + sin φ)/(1 − sin φ) ≈ 2–3 for its
+/// friction angle φ of 20–30°, so at 15 it cannot settle: it flows along x. The consolidation
+/// must say so once the strain since the last increment passes the limit (5 %), long before
+/// `max_steps`, instead of running to it.
+#[test]
+fn a_target_beyond_the_specimens_strength_stops_as_flow_not_at_max_steps() {
+    let t = StressTarget {
+        xx: 1e4,
+        yy: 1.5e5,
+        zz: 1.5e5,
+    };
+    let pack = dense_pack(Cell::Cuboid, 0.020, 0.030, 6);
+    let (mut w, rig) = rigged(
+        &pack,
+        0.3,
+        0.25,
+        ProcedureKind::TrueTriaxial,
+        Lateral::ServoWalls,
+    );
+    let cfg = config(
+        ProcedureKind::TrueTriaxial,
+        Lateral::ServoWalls,
+        t,
+        0.02,
+        0.02,
+        MembraneScheme::Scaled,
+    );
+    let max_steps = cfg.consolidation.max_steps;
+    let mut proc = Procedure::new(cfg, &w, rig).unwrap();
+    let mut sink = MemorySink::default();
+    let err = proc
+        .advance(&mut w, u64::MAX, &mut [], &mut sink)
+        .unwrap_err();
+    let text = err.to_string();
+    eprintln!("stopped at step {}: {text}", w.step);
+    assert!(
+        text.contains("consolidation.max_strain_after_ramp") && text.contains("along x"),
+        "{text}"
+    );
+    match err {
+        LabError::FlowsUnderTarget {
+            axis,
+            strain_pct,
+            limit_pct,
+            ratio,
+            ..
+        } => {
+            assert_eq!(axis, "x", "the pack flows along its least stress");
+            assert!(strain_pct > limit_pct && limit_pct == 5.0);
+            assert!((ratio - 15.0).abs() < 1e-9);
+        }
+        other => panic!("expected FlowsUnderTarget, got {other}"),
+    }
+    assert!(w.step < max_steps, "{} steps", w.step);
 }

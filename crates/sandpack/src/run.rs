@@ -32,10 +32,11 @@ use std::time::Instant;
 /// The built-in default experiment: a small, fast triaxial test.
 pub const DEFAULT_EXPERIMENT: &str = include_str!("../../../examples/quick.toml");
 
-/// Version of the run-state layout inside `checkpoint/state.bin` (6: the procedure keeps its
+/// Version of the run-state layout inside `checkpoint/state.bin` (8: the procedure records the
+/// geometry at the end of its ramp, the uncertainty its offset tolerance; 6: the procedure keeps its
 /// lateral load in one place, the permeability reference carries its pack, failed analyses
 /// are recorded).
-const STATE_VERSION: u32 = 7;
+const STATE_VERSION: u32 = 8;
 
 /// Largest experiment file read, bytes (the shipped ones are a few kB).
 const MAX_EXPERIMENT_BYTES: u64 = 1 << 20;
@@ -716,6 +717,7 @@ fn make_specimen(exp: &Experiment) -> Result<specimen::Specimen> {
         exp.specimen.porosity,
         exp.specimen.seed,
     );
+    packing.rounding = exp.specimen.rounding;
     packing.density = exp.material.density;
     let sim = exp.sim_params();
     packing.threads = sim.threads;

@@ -498,13 +498,7 @@ pub fn study(args: &StudyArgs) -> Result<()> {
             f.is_finite() && f > 1.0 && f <= 10.0,
             "--preview {f}: the size scale of a preview must be in (1, 10]"
         );
-        for c in &mut cases {
-            c.text = preview_text(&c.text, f)
-                .with_context(|| format!("{source}: case '{}' as a preview", c.label))?;
-            sandpack_config::from_toml(&c.text).with_context(|| {
-                format!("{source}: case '{}' as a preview (size scale {f})", c.label)
-            })?;
-        }
+        preview_cases(&mut cases, f, &source)?;
         // A preview and a full study never share a folder: the stored text differs.
         stored_text = format!("# PREVIEW: specimen.size_scale = {f}\n{text}");
     }
@@ -654,9 +648,55 @@ pub fn study(args: &StudyArgs) -> Result<()> {
     Ok(())
 }
 
-/// The case's experiment as a preview: grain diameters multiplied by `f` and the name
-/// marked, so every output of the run says what it is.
-fn preview_text(text: &str, f: f64) -> Result<String> {
+/// Every case of a study as a preview at size scale `f` ([`preview_text`]), each checked as
+/// an experiment. A case whose floored counts cannot reach its porosity at the coarser scale
+/// (the per-bin floor drops up to a whole grain of each coarse bin) and that does not choose
+/// its rounding itself is rounded to the nearest grain instead, and said so.
+fn preview_cases(cases: &mut [Case], f: f64, source: &str) -> Result<()> {
+    for c in cases.iter_mut() {
+        let scaled = preview_text(&c.text, f, false)
+            .with_context(|| format!("{source}: case '{}' as a preview", c.label))?;
+        c.text = match sandpack_config::from_toml(&scaled) {
+            Ok(_) => scaled,
+            // At the coarser scale the thesis's per-bin floor can drop most of the coarse
+            // bins' mass (a whole grain each): such a case rounds to the nearest grain.
+            Err(e) if e.to_string().contains("is unreachable") && !sets_rounding(&c.text) => {
+                let nearest = preview_text(&c.text, f, true)?;
+                sandpack_config::from_toml(&nearest).with_context(|| {
+                    format!(
+                        "{source}: case '{}' as a preview (size scale {f}, counts rounded to the nearest grain)",
+                        c.label
+                    )
+                })?;
+                println!(
+                    "note: case '{}' as a preview: the floored counts miss the porosity at size scale {f} ({e}); its counts are rounded to the nearest grain",
+                    c.label
+                );
+                nearest
+            }
+            Err(e) => {
+                return Err(anyhow::Error::new(e).context(format!(
+                    "{source}: case '{}' as a preview (size scale {f})",
+                    c.label
+                )));
+            }
+        };
+    }
+    Ok(())
+}
+
+/// Whether a case's experiment sets `specimen.rounding` itself.
+fn sets_rounding(text: &str) -> bool {
+    toml::from_str::<toml::Table>(text)
+        .ok()
+        .and_then(|t| t.get("specimen")?.get("rounding").cloned())
+        .is_some()
+}
+
+/// The case's experiment as a preview: grain diameters multiplied by `f` (and, with
+/// `nearest`, counts rounded to the nearest grain) and the name marked, so every output of
+/// the run says what it is.
+fn preview_text(text: &str, f: f64, nearest: bool) -> Result<String> {
     let mut t: toml::Table = toml::from_str(text).context("a case's experiment")?;
     let base = match t.get("specimen").and_then(|s| s.get("size_scale")) {
         None => 1.0,
@@ -665,6 +705,13 @@ fn preview_text(text: &str, f: f64) -> Result<String> {
         Some(v) => bail!("specimen.size_scale = {v} is not a number"),
     };
     set_path(&mut t, "specimen.size_scale", toml::Value::Float(base * f))?;
+    if nearest {
+        set_path(
+            &mut t,
+            "specimen.rounding",
+            toml::Value::String("nearest".into()),
+        )?;
+    }
     let name = t
         .get("name")
         .and_then(|v| v.as_str())
@@ -672,7 +719,11 @@ fn preview_text(text: &str, f: f64) -> Result<String> {
         .to_string();
     t.insert(
         "name".into(),
-        toml::Value::String(format!("{name}-PREVIEW-x{f}")),
+        toml::Value::String(if nearest {
+            format!("{name}-PREVIEW-x{f}-nearest-counts")
+        } else {
+            format!("{name}-PREVIEW-x{f}")
+        }),
     );
     toml::to_string(&t).context("writing a preview experiment")
 }
@@ -1033,6 +1084,34 @@ mod tests {
             Path::new("."),
             "s.toml",
         )
+    }
+
+    /// The shipped grain-size study as a preview at ×2: the wide distributions' floored
+    /// counts miss the porosity (cu-3.34: 0.427 for 0.40), so those cases round to the
+    /// nearest grain and reach it; a case whose floor works keeps the thesis's floor.
+    #[test]
+    fn a_preview_rounds_to_the_nearest_grain_only_where_the_floor_misses_the_porosity() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/studies");
+        let text = std::fs::read_to_string(dir.join("table-3.9-3.11-grain-size.toml")).unwrap();
+        let (_, mut cases) = plan(&text, &dir, "table-3.9-3.11-grain-size.toml").unwrap();
+        preview_cases(&mut cases, 2.0, "table-3.9-3.11-grain-size.toml").unwrap();
+        let by = |label: &str| cases.iter().find(|c| c.label == label).unwrap();
+        for label in ["cu-2.53", "cu-3.03", "cu-3.34"] {
+            let e = sandpack_config::from_toml(&by(label).text).unwrap();
+            assert_eq!(e.specimen.rounding, sandpack_lab::gsd::Rounding::Nearest, "{label}");
+            let g = sandpack_lab::gsd::Gsd::from_bins(&e.specimen.bins, 0.0).unwrap();
+            let n = g
+                .counts(e.specimen.porosity, e.specimen.geometry, e.specimen.rounding)
+                .unwrap();
+            assert!(
+                (n.achieved_porosity - e.specimen.porosity).abs() <= 0.005,
+                "{label}: {}",
+                n.achieved_porosity
+            );
+            assert!(e.name.contains("PREVIEW") && e.name.contains("nearest"), "{}", e.name);
+        }
+        let e = sandpack_config::from_toml(&by("cu-2.00").text).unwrap();
+        assert_eq!(e.specimen.rounding, sandpack_lab::gsd::Rounding::Floor);
     }
 
     #[test]

@@ -169,6 +169,7 @@ pub fn config(
             calm_every: 0,
             tolerance: 0.05,
             unbalanced_force: 0.02,
+            max_strain_after_ramp: 0.05,
             check_interval: 100,
             max_steps: 60_000,
             servo: ServoParams {
