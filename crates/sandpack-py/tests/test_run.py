@@ -107,6 +107,9 @@ def test_permeability_errors():
         sandpack.permeability(cubic(10), radius=1e-3)  # 3 r_max = 1.2 mm
     with pytest.raises(TypeError, match="reference: expected a Pack"):
         sandpack.permeability(cubic(10), reference=1e-10)
+    for bad in (0.0, 0.5):
+        with pytest.raises((ValueError, sandpack.SandpackError), match="offset_tolerance"):
+            sandpack.permeability(cubic(12, jitter=0.05e-3), centre=CENTRE, radius=RADIUS, offset_tolerance=bad)
 
 
 def test_run_a_dict_and_load_the_results(tmp_path):
