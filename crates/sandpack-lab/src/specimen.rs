@@ -923,7 +923,7 @@ pub fn make_specimen(
     let porosity_packed = porosity_of(&grown.world, volume);
     // 4. Floaters.
     let removed = match params.floaters {
-        Some(fl) => remove_floaters(&mut grown, &fl, &p.geometry, &mut runner),
+        Some(fl) => remove_floaters(&mut grown, counts.bins.len(), &fl, &p.geometry, &mut runner),
         None => vec![0; counts.bins.len()],
     };
     let porosity = porosity_of(&grown.world, volume);
@@ -1112,17 +1112,15 @@ fn grow(
 
 /// Stage 4: deletes the grains with fewer than `fl.min_contacts` contacts; returns how many
 /// of each class went.
+/// Deletes the floaters and counts them per class: one entry for every class of the counts,
+/// including the coarse classes whose count rounded to no grain at all.
 fn remove_floaters(
     grown: &mut Grown,
+    n_classes: usize,
     fl: &FloaterParams,
     geometry: &Geometry,
     runner: &mut Runner<'_>,
 ) -> Vec<u64> {
-    let n_classes = grown
-        .class_of_id
-        .iter()
-        .max()
-        .map_or(0, |&k| k as usize + 1);
     let mut removed = vec![0u64; n_classes];
     let world = &mut grown.world;
     let ts = Instant::now();

@@ -209,6 +209,40 @@ fn floaters_and_materials() {
     }
 }
 
+/// A distribution whose coarsest class holds a mass fraction too small for one grain in this
+/// specimen (count 0): the floater bookkeeping keeps a row for it (requested = placed =
+/// removed = remaining = 0) and the other rows balance, instead of indexing past the classes
+/// that have grains.
+#[test]
+fn a_class_with_no_grain_keeps_its_row_through_floater_removal() {
+    let g = Geometry::Cuboid {
+        width_x: 2.2e-3,
+        width_y: 2.2e-3,
+        height: 3e-3,
+    };
+    let gsd = Gsd::from_bins(&[(300e-6, 0.5), (400e-6, 0.499), (1000e-6, 0.001)], 0.0).unwrap();
+    let params = SpecimenParams {
+        packing: PackingParams::new(g, 0.40, 2),
+        floaters: Some(FloaterParams::default()),
+        material: None,
+    };
+    let s = make_specimen(&gsd, &params, &mut |_| {}).unwrap();
+    let classes = &s.summary.classes;
+    assert_eq!(classes.len(), 3);
+    let last = &classes[2];
+    assert_eq!(
+        (last.requested, last.placed, last.removed, last.remaining),
+        (0, 0, 0, 0)
+    );
+    for c in classes {
+        assert_eq!(c.placed, c.removed + c.remaining);
+    }
+    assert_eq!(
+        classes.iter().map(|c| c.remaining).sum::<u64>(),
+        s.pack.len() as u64
+    );
+}
+
 #[test]
 fn bad_input_is_rejected() {
     let g = cuboid();

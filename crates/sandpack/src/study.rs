@@ -1098,17 +1098,29 @@ mod tests {
         let by = |label: &str| cases.iter().find(|c| c.label == label).unwrap();
         for label in ["cu-2.53", "cu-3.03", "cu-3.34"] {
             let e = sandpack_config::from_toml(&by(label).text).unwrap();
-            assert_eq!(e.specimen.rounding, sandpack_lab::gsd::Rounding::Nearest, "{label}");
+            assert_eq!(
+                e.specimen.rounding,
+                sandpack_lab::gsd::Rounding::Nearest,
+                "{label}"
+            );
             let g = sandpack_lab::gsd::Gsd::from_bins(&e.specimen.bins, 0.0).unwrap();
             let n = g
-                .counts(e.specimen.porosity, e.specimen.geometry, e.specimen.rounding)
+                .counts(
+                    e.specimen.porosity,
+                    e.specimen.geometry,
+                    e.specimen.rounding,
+                )
                 .unwrap();
             assert!(
                 (n.achieved_porosity - e.specimen.porosity).abs() <= 0.005,
                 "{label}: {}",
                 n.achieved_porosity
             );
-            assert!(e.name.contains("PREVIEW") && e.name.contains("nearest"), "{}", e.name);
+            assert!(
+                e.name.contains("PREVIEW") && e.name.contains("nearest"),
+                "{}",
+                e.name
+            );
         }
         let e = sandpack_config::from_toml(&by("cu-2.00").text).unwrap();
         assert_eq!(e.specimen.rounding, sandpack_lab::gsd::Rounding::Floor);
