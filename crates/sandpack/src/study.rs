@@ -659,26 +659,21 @@ fn preview_cases(cases: &mut [Case], f: f64, source: &str) -> Result<()> {
         c.text = match sandpack_config::from_toml(&scaled) {
             Ok(_) => scaled,
             // At the coarser scale the thesis's per-bin floor can drop most of the coarse
-            // bins' mass (a whole grain each): such a case rounds to the nearest grain.
-            Err(e) if e.to_string().contains("is unreachable") && !sets_rounding(&c.text) => {
+            // bins' mass (a whole grain each). A case that does not choose its rounding and
+            // passes with the nearest grain instead failed on its counts alone: it rounds.
+            Err(e) => {
                 let nearest = preview_text(&c.text, f, true)?;
-                sandpack_config::from_toml(&nearest).with_context(|| {
-                    format!(
-                        "{source}: case '{}' as a preview (size scale {f}, counts rounded to the nearest grain)",
+                if sets_rounding(&c.text) || sandpack_config::from_toml(&nearest).is_err() {
+                    return Err(anyhow::Error::new(e).context(format!(
+                        "{source}: case '{}' as a preview (size scale {f})",
                         c.label
-                    )
-                })?;
+                    )));
+                }
                 println!(
                     "note: case '{}' as a preview: the floored counts miss the porosity at size scale {f} ({e}); its counts are rounded to the nearest grain",
                     c.label
                 );
                 nearest
-            }
-            Err(e) => {
-                return Err(anyhow::Error::new(e).context(format!(
-                    "{source}: case '{}' as a preview (size scale {f})",
-                    c.label
-                )));
             }
         };
     }
