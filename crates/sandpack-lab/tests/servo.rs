@@ -73,17 +73,13 @@ fn consolidation_reaches_target_and_holds_after_servo_stops() {
     assert!((szz / requested - 1.0).abs() < 0.05);
 }
 
-#[test]
-fn servo_walls_reach_an_anisotropic_target() {
-    let t = StressTarget {
-        xx: 5e4,
-        yy: 1e5,
-        zz: 1.5e5,
-    };
+/// The cuboid of scenarios 2 and 3: four servo walls and servo platens toward `t`, grains of
+/// friction `friction` (walls 0.25).
+fn servo_cuboid(t: StressTarget, friction: f64) -> (sandpack_dem::World, Procedure) {
     let pack = dense_pack(Cell::Cuboid, 0.020, 0.030, 6);
-    let (mut w, rig) = rigged(
+    let (w, rig) = rigged(
         &pack,
-        0.5,
+        friction,
         0.25,
         ProcedureKind::TrueTriaxial,
         Lateral::ServoWalls,
@@ -96,7 +92,18 @@ fn servo_walls_reach_an_anisotropic_target() {
         0.02,
         MembraneScheme::Scaled,
     );
-    let mut proc = Procedure::new(cfg, &w, rig).unwrap();
+    let proc = Procedure::new(cfg, &w, rig).unwrap();
+    (w, proc)
+}
+
+#[test]
+fn servo_walls_reach_an_anisotropic_target() {
+    let t = StressTarget {
+        xx: 5e4,
+        yy: 1e5,
+        zz: 1.5e5,
+    };
+    let (mut w, mut proc) = servo_cuboid(t, 0.5);
     let mut sink = MemorySink::default();
     assert_eq!(
         proc.advance(&mut w, u64::MAX, &mut [], &mut sink).unwrap(),
@@ -125,24 +132,8 @@ fn a_target_beyond_the_specimens_strength_stops_as_flow_not_at_max_steps() {
         yy: 1.5e5,
         zz: 1.5e5,
     };
-    let pack = dense_pack(Cell::Cuboid, 0.020, 0.030, 6);
-    let (mut w, rig) = rigged(
-        &pack,
-        0.3,
-        0.25,
-        ProcedureKind::TrueTriaxial,
-        Lateral::ServoWalls,
-    );
-    let cfg = config(
-        ProcedureKind::TrueTriaxial,
-        Lateral::ServoWalls,
-        t,
-        0.02,
-        0.02,
-        MembraneScheme::Scaled,
-    );
-    let max_steps = cfg.consolidation.max_steps;
-    let mut proc = Procedure::new(cfg, &w, rig).unwrap();
+    let (mut w, mut proc) = servo_cuboid(t, 0.3);
+    let max_steps = proc.config.consolidation.max_steps;
     let mut sink = MemorySink::default();
     let err = proc
         .advance(&mut w, u64::MAX, &mut [], &mut sink)

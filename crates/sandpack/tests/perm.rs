@@ -64,10 +64,6 @@ fn perm(pack: &Path, out: &Path, extra: &[&str]) -> std::process::Output {
     sandpack(&args)
 }
 
-fn read_json(p: &Path) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
-}
-
 fn ci95(j: &serde_json::Value, field: &str) -> Vec<f64> {
     j["uncertainty"][field]["ci95"]
         .as_array()

@@ -53,10 +53,6 @@ fn perm_cell(pack: &Path, out: &Path, extra: &[&str]) -> std::process::Output {
     sandpack(&args)
 }
 
-fn read_json(p: &Path) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
-}
-
 #[test]
 fn stokes_cell_of_a_simple_cubic_array_matches_zick_homsy() {
     let d = tmp("stokes", "zick-homsy");
